@@ -11,7 +11,7 @@ import torch
 from tests.export.blocked import run_without_package
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ROOT / "tests" / "pipeline" / "tiny.toml"
+TINY = ROOT / "tests" / "pipeline" / "tiny_control.toml"
 
 
 def _python_blocks() -> list:
@@ -53,25 +53,27 @@ def test_quick_start_snippet(capsys):
 
 
 def test_pipeline_and_predictor_snippets(in_tmp, capsys):
-    code = _block("run_pipeline")
-    assert "RunConfig.from_toml()" in code
+    code = _block("run_control")
+    assert "ControlRunConfig.from_toml()" in code
     scope: dict = {}
-    exec(compile(code.replace("RunConfig.from_toml()", f"RunConfig.from_toml({str(TINY)!r})"),
+    exec(compile(code.replace("ControlRunConfig.from_toml()", f"ControlRunConfig.from_toml({str(TINY)!r})"),
                  "README pipeline", "exec"), scope)
-    assert scope["result"].summary["selected"] is not None
+    assert scope["result"].selected is not None
+    printed = capsys.readouterr().out.split("\n")[-2].split()
+    assert printed[0] == scope["result"].selected.name and float(printed[1]) > 0
     assert (in_tmp / "out" / "run" / "predictor.ts").is_file() and (in_tmp / "out" / "run" / "predictor.pt2").is_file()
 
     predictor = _block("predictor.ts")
     report = run_without_package(
         f"import os\nos.chdir({str(in_tmp)!r})\n" + predictor
-        + "\nprint(json.dumps({'traj': list(traj.shape), 'lo': list(lo.shape), 'traj2': list(traj2.shape),"
-          " 'H': H, 'finite': bool(torch.isfinite(traj).all() and torch.isfinite(traj2).all()),"
-          " 'same': float((traj2 - m.rollout(x0, torch.zeros(B, H, 3, dtype=dt), p)).abs().max())}))",
+        + "\nprint(json.dumps({'traj': list(traj.shape), 'lo': list(lo.shape), 'inside': list(inside.shape),"
+          " 'finite': bool(torch.isfinite(traj).all() and torch.isfinite(x).all()),"
+          " 'same': float((x - traj[:, -1]).abs().max()), 'method': meta.get('model', '')}))",
         timeout=300)
-    assert report["traj"] == [4, 61, 12] and report["lo"] == [4, 3, 61, 12]
-    assert report["traj2"] == [4, report["H"] + 1, 12] and report["finite"]
-    # the .pt2 program and the TorchScript file roll out alike: measured 0.0 (the tiny config is float64); the
-    # bound leaves room for a float32 config, whose two graphs may order operations differently
+    assert report["traj"] == [4, 301, 12] and report["lo"] == [1, 3, 301, 12] and report["inside"] == [4, 300]
+    assert report["finite"] and "physics" in report["method"]
+    # the .pt2 step program looped in Python and the TorchScript rollout: measured 0.0 on the float64 tiny config;
+    # the bound leaves room for a float32 config, whose two graphs may order operations differently
     assert report["same"] < 1e-4
     capsys.readouterr()
 

@@ -16,15 +16,15 @@ Shape:
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import io
 import json
-import warnings
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
 import torch
+
+from neurofuzzy.utils.jit import quiet_jit
 
 from neurofuzzy.utils import atomic_write_bytes
 
@@ -33,15 +33,6 @@ __all__ = ["script_model", "export_torchscript", "load_torchscript", "export_pro
 
 #: name of the JSON description inside a TorchScript archive
 METADATA_FILE = "neurofuzzy.json"
-
-
-@contextlib.contextmanager
-def _quiet():
-    """Silence torch 2.13's deprecation warnings of torch.jit for a deliberate call."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", category=DeprecationWarning, message=r".*torch\.jit.*")
-        warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"torch\.jit.*")
-        yield
 
 
 def _frozen(model, requires_grad: bool):
@@ -53,7 +44,7 @@ def _frozen(model, requires_grad: bool):
 def script_model(model, *, requires_grad: bool = False) -> torch.jit.ScriptModule:
     """``torch.jit.script`` of an eval-mode copy of ``model`` (parameters frozen unless ``requires_grad``),
     without the deprecation warning."""
-    with _quiet():
+    with quiet_jit():
         return torch.jit.script(_frozen(model, requires_grad))
 
 
@@ -73,7 +64,7 @@ def export_torchscript(model, path, *, metadata: Optional[Dict[str, Any]] = None
     returns the path."""
     scripted = script_model(model, requires_grad=requires_grad)
     buf = io.BytesIO()
-    with _quiet():
+    with quiet_jit():
         torch.jit.save(scripted, buf, _extra_files={METADATA_FILE: json.dumps(_describe(model, metadata))})
     return atomic_write_bytes(path, buf.getvalue())
 
@@ -85,7 +76,7 @@ def load_torchscript(path, map_location=None) -> Tuple[torch.jit.ScriptModule, D
         raise FileNotFoundError(f"no such model file: {path}")
     extra = {METADATA_FILE: ""}
     try:
-        with _quiet():
+        with quiet_jit():
             module = torch.jit.load(str(path), map_location=map_location, _extra_files=extra)
     except (RuntimeError, ValueError) as exc:
         raise ValueError(f"{path}: not a TorchScript model ({str(exc).splitlines()[0] if str(exc) else exc!r})") from None

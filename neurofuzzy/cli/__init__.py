@@ -16,7 +16,7 @@ from typing import Sequence
 __all__ = ["main", "CLIError", "COMMAND_MODULES", "launched_by_torchrun"]
 
 #: sub-command modules, in the order ``--help`` lists them
-COMMAND_MODULES = ("simulate", "infosets", "plot", "anfis", "run", "export")
+COMMAND_MODULES = ("simulate", "infosets", "plot", "anfis", "run", "export", "predict")
 
 
 class CLIError(Exception):

@@ -18,10 +18,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
+def _run_control(args: argparse.Namespace) -> int:
+    from neurofuzzy.cli import CLIError, launched_by_torchrun
+    from neurofuzzy.pipeline.control import run_control
+    from neurofuzzy.pipeline.control_config import ControlRunConfig
+
+    cfg = ControlRunConfig.from_toml(args.config)  # every config error surfaces here, before any work
+    if launched_by_torchrun():
+        raise CLIError("a maneuver-library run ([library] in the config) runs in one process; torchrun supports "
+                       "single-maneuver configs only so far")
+    start = time.perf_counter()
+    result = run_control(cfg, args.out, resume=args.resume, progress=not args.quiet, echo=print)
+    print(f"done in {time.perf_counter() - start:.0f} s; wrote into {result.out_dir}/ (report.md, summary.json"
+          + (", predictor.ts, predictor.pt2)" if result.selected is not None else ")"))
+    return 0 if result.selected is not None else 1
+
+
 def _run(args: argparse.Namespace) -> int:
     from neurofuzzy.cli import launched_by_torchrun
     from neurofuzzy.pipeline import RunConfig, run_pipeline
+    from neurofuzzy.pipeline.control_config import is_control_config
 
+    if is_control_config(args.config):
+        return _run_control(args)
     cfg = RunConfig.from_toml(args.config)  # every config error surfaces here, before any work
     start = time.perf_counter()
     if launched_by_torchrun():  # shards S_p and the candidates over the ranks; rank 0 returns the result

@@ -16,6 +16,8 @@ from neurofuzzy.dynamics.coefficients import COEFFICIENTS, DERIVED, PRIMARY, Coe
 from neurofuzzy.dynamics.controls import ControlSchedule, DepthHeadingAutopilot
 from neurofuzzy.dynamics.integrators import (INTEGRATORS, Adaptive, ButcherTableau, FixedStep, get_integrator,
                                              register_integrator)
+from neurofuzzy.dynamics.library import (KINDS, Envelope, ManeuverBatch, ManeuverKind, draw_maneuvers,
+                                         register_maneuver_kind)
 from neurofuzzy.dynamics.maneuvers import MANEUVERS, make_maneuver, register_maneuver
 from neurofuzzy.dynamics.simulate import DEFAULT_PITCH_LIMIT, simulate
 from neurofuzzy.dynamics.status import (STATUS_NAMES, STATUS_NONFINITE, STATUS_OK, STATUS_PITCH_SINGULAR,
@@ -31,5 +33,6 @@ __all__ = [
     "STATUS_OK", "STATUS_NONFINITE", "STATUS_PITCH_SINGULAR", "STATUS_NAMES",
     "ControlSchedule", "DepthHeadingAutopilot",
     "MANEUVERS", "make_maneuver", "register_maneuver",
+    "Envelope", "ManeuverBatch", "ManeuverKind", "KINDS", "draw_maneuvers", "register_maneuver_kind",
     "INTEGRATORS", "register_integrator", "get_integrator", "ButcherTableau", "FixedStep", "Adaptive",
 ]

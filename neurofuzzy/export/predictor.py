@@ -11,30 +11,44 @@ fuzzy model of eq. 2, :class:`neurofuzzy.tms.FuzzyDynamicModel`). The predictor 
   fuzzy state x̃(τ) is the image of the α-cut box; the hull of sampled points is exact for maps monotone in each
   p_i and an inner approximation otherwise. Taking the higher levels' points in makes the tubes nested by
   construction: a higher α never gives a wider band.
+- the training envelope: ``in_envelope(x, u, margin)`` is True at each time where every state and control lies in
+  its range [lo − margin·w, hi + margin·w] (w = hi − lo, the range's width; ``margin`` is a fraction of it, 0 by
+  default, negative to shrink) and ``envelope_violations(x, u, margin)`` says which of them leave it. The ranges are
+  the buffers ``state_lo/state_hi`` (state,) and ``control_lo/control_hi`` (control,), ±∞ when the predictor was
+  built without an envelope (``has_envelope`` False: everything is inside). An infinite side has no width, so
+  the margin moves neither side of a half-infinite range. NaN is never inside. x and u share (batch, time): for
+  a rollout ``traj = rollout(x0, u, p)`` pass ``traj[:, :-1]`` and ``u`` (the state each control acts on).
 - metadata as attributes: ``state_names``, ``control_names``, ``param_names``, ``p_dim``, ``dt`` (Δτ, s),
   ``fuzzy_lower/fuzzy_nominal/fuzzy_upper`` (the triangular specs ⟨p', p0, p''⟩), ``epsilon_level``,
-  ``epsilon_star``, ``rules``, ``format_version``, ``metadata_json`` (everything above and more, as JSON text).
+  ``epsilon_star``, ``rules``, ``has_envelope``, ``format_version``, ``metadata_json`` (everything above and more,
+  as JSON text; ``"envelope"`` holds ``state_names``, ``state_lo``, ``state_hi``, ``control_names``,
+  ``control_lo``, ``control_hi`` with an infinite bound written as null, or is null without an envelope).
 
 Shape:
     forward = rollout: x0 (batch, state), u (batch, time, control), p (batch, param) -> (batch, time + 1, state)
     step:    x (batch, state), u (batch, control), p (batch, param) -> (batch, state)
     alpha_tube: x0 (batch, state), u (batch, time, control), alphas (alpha,)
                 -> (lower, upper), each (batch, alpha, time + 1, state)
+    in_envelope: x (batch, time, state), u (batch, time, control) -> (batch, time) bool
+    envelope_violations: x (batch, time, state), u (batch, time, control) -> (batch, time, state + control) bool
 """
 
 
 
 import itertools
 import json
+import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import torch
 from torch import nn
 
-__all__ = ["FuzzyPredictor", "box_points", "alpha_cut_points", "nest_alpha_envelopes", "PREDICTOR_FORMAT_VERSION"]
+__all__ = ["FuzzyPredictor", "box_points", "alpha_cut_points", "nest_alpha_envelopes", "PREDICTOR_FORMAT_VERSION",
+           "ENVELOPE_KEYS"]
 
 PREDICTOR_FORMAT_VERSION = 1
 MAX_CORNER_PARAMS = 8  # 2^8 + 1 = 257 rollouts per α level; above that a fixed Sobol set of 257 points
+ENVELOPE_KEYS = ("state_lo", "state_hi", "control_lo", "control_hi")
 
 
 def box_points(n_params: int, *, dtype: torch.dtype = torch.float64) -> torch.Tensor:
@@ -77,6 +91,44 @@ def nest_alpha_envelopes(lo: torch.Tensor, hi: torch.Tensor, alphas: torch.Tenso
     return lo, hi
 
 
+def _outside_range(v: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, margin: float) -> torch.Tensor:
+    """True where v leaves [lo − margin·w, hi + margin·w], w = hi − lo (0 where a side is infinite, so that
+    ±∞ stays ±∞ and 0·∞ never makes a NaN); NaN is outside. v (..., n), lo/hi (n,) -> (..., n) bool."""
+    w = hi - lo
+    w = torch.where(torch.isfinite(w), w, torch.zeros_like(w))
+    return ~((v >= lo - margin * w) & (v <= hi + margin * w))
+
+
+def _envelope_tensors(envelope: Optional[Dict[str, Sequence[float]]], n_x: int, n_u: int, dtype: torch.dtype
+                      ) -> Dict[str, torch.Tensor]:
+    """The four envelope vectors (±∞ for None), checked: exactly ENVELOPE_KEYS, right lengths, lo <= hi, no NaN."""
+    if envelope is None:
+        inf = math.inf
+        return {"state_lo": torch.full((n_x,), -inf, dtype=dtype), "state_hi": torch.full((n_x,), inf, dtype=dtype),
+                "control_lo": torch.full((n_u,), -inf, dtype=dtype),
+                "control_hi": torch.full((n_u,), inf, dtype=dtype)}
+    from neurofuzzy.utils import check_exact_names
+
+    check_exact_names(envelope, ENVELOPE_KEYS, "envelope", noun="the keys ")
+    out = {k: torch.as_tensor(envelope[k], dtype=dtype).reshape(-1) for k in ENVELOPE_KEYS}
+    for side, n, what in (("state", n_x, "states"), ("control", n_u, "controls")):
+        lo, hi = out[f"{side}_lo"], out[f"{side}_hi"]
+        if lo.shape != (n,) or hi.shape != (n,):
+            raise ValueError(f"envelope {side}_lo/{side}_hi must each have {n} entries (one per {what[:-1]}), "
+                             f"got {lo.numel()} and {hi.numel()}")
+        if bool(torch.isnan(lo).any() | torch.isnan(hi).any()):
+            raise ValueError(f"envelope {side}_lo/{side}_hi contain NaN; use -inf/inf for an unbounded side")
+        bad = torch.nonzero(lo > hi).reshape(-1).tolist()
+        if bad:
+            raise ValueError(f"envelope {side}_lo exceeds {side}_hi for {what} at indices {bad}; need lo <= hi")
+    return out
+
+
+def _json_bounds(v: torch.Tensor) -> List[Optional[float]]:
+    """A bound vector as JSON-safe floats, an infinite entry as None (JSON has no infinity)."""
+    return [float(a) if math.isfinite(float(a)) else None for a in v.tolist()]
+
+
 class FuzzyPredictor(nn.Module):
     """A trained dynamic fuzzy model with its fuzzy parameter specs and metadata (see the module docstring)."""
 
@@ -88,15 +140,17 @@ class FuzzyPredictor(nn.Module):
     epsilon_level: float
     epsilon_star: float
     rules: int
+    has_envelope: bool
     format_version: int
     metadata_json: str
 
     def __init__(self, model: nn.Module, *, fuzzy_lower: Sequence[float], fuzzy_nominal: Sequence[float],
                  fuzzy_upper: Sequence[float], state_names: Sequence[str], control_names: Sequence[str],
                  param_names: Sequence[str], dt: float, epsilon_level: float, epsilon_star: float, rules: int,
-                 extra_metadata: Optional[Dict[str, Any]] = None) -> None:
+                 extra_metadata: Optional[Dict[str, Any]] = None,
+                 envelope: Optional[Dict[str, Sequence[float]]] = None) -> None:
         super().__init__()
-        dtype = next(iter(model.buffers()), torch.zeros((), dtype=torch.float64)).dtype
+        dtype = next((b for b in model.buffers() if b.is_floating_point()), torch.zeros((), dtype=torch.float64)).dtype
         lower, nominal, upper = (torch.as_tensor(v, dtype=dtype).reshape(-1)
                                  for v in (fuzzy_lower, fuzzy_nominal, fuzzy_upper))
         n_p = len(param_names)
@@ -109,6 +163,10 @@ class FuzzyPredictor(nn.Module):
         self.register_buffer("fuzzy_nominal", nominal)
         self.register_buffer("fuzzy_upper", upper)
         self.register_buffer("unit_points", box_points(n_p, dtype=dtype))  # (points, param)
+        bounds = _envelope_tensors(envelope, len(state_names), len(control_names), dtype)
+        for key in ENVELOPE_KEYS:
+            self.register_buffer(key, bounds[key])  # (state,) or (control,)
+        self.has_envelope = envelope is not None
         self.state_names = [str(s) for s in state_names]
         self.control_names = [str(s) for s in control_names]
         self.param_names = [str(s) for s in param_names]
@@ -125,6 +183,9 @@ class FuzzyPredictor(nn.Module):
             "rules": self.rules, "dtype": str(dtype).replace("torch.", ""),
             "fuzzy": {name: [float(a), float(b), float(c)]
                       for name, a, b, c in zip(self.param_names, lower, nominal, upper)},
+            "envelope": None if envelope is None else dict(
+                {k: _json_bounds(bounds[k]) for k in ENVELOPE_KEYS},
+                state_names=self.state_names, control_names=self.control_names),
         }
         meta.update(extra_metadata or {})
         self.metadata_json = json.dumps(meta, sort_keys=True)
@@ -167,3 +228,22 @@ class FuzzyPredictor(nn.Module):
         ub = u.unsqueeze(1).expand(b, n_a * n_s, t, u.shape[2]).reshape(b * n_a * n_s, t, -1)
         traj = self.model.rollout(xb, ub, p).reshape(b, n_a, n_s, t + 1, -1)
         return nest_alpha_envelopes(traj.amin(dim=2), traj.amax(dim=2), alphas)  # (batch, alpha, time + 1, state)
+
+    @torch.jit.export
+    def envelope_violations(self, x: torch.Tensor, u: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+        """Which states and controls leave the training envelope (widened by ``margin`` of each range's width):
+        x (batch, time, state), u (batch, time, control) -> (batch, time, state + control) bool, states first in
+        ``state_names`` order, then controls in ``control_names`` order."""
+        if x.dim() != 3 or u.dim() != 3 or x.shape[0] != u.shape[0] or x.shape[1] != u.shape[1]:
+            raise ValueError("envelope: x (batch, time, state) and u (batch, time, control) must share batch and "
+                             "time; for a rollout pass traj[:, :-1] and u")
+        if x.shape[2] != self.state_lo.shape[0] or u.shape[2] != self.control_lo.shape[0]:
+            raise ValueError("envelope: x and u must have the predictor's state and control counts last")
+        return torch.cat([_outside_range(x, self.state_lo, self.state_hi, margin),
+                          _outside_range(u, self.control_lo, self.control_hi, margin)], dim=-1)
+
+    @torch.jit.export
+    def in_envelope(self, x: torch.Tensor, u: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+        """True where every state and control lies in the training envelope (see the module docstring):
+        x (batch, time, state), u (batch, time, control) -> (batch, time) bool."""
+        return ~self.envelope_violations(x, u, margin).any(dim=-1)

@@ -3,7 +3,7 @@
 Layout (every section optional but ``[fuzzy]``; the first five sections, ``[holdout]``, ``[tube]`` and ``[tms]`` are
 :class:`neurofuzzy.tms.experiment.ExperimentConfig`; see ``experiments/remus100_tms.toml``)::
 
-    extends = "base.toml"    # optional: start from another config ("default": the built-in one)
+    extends = "base.toml"    # optional: start from another config ("single_maneuver": the built-in one)
     description = "..."
     [vehicle] [fuzzy] [sampling] [maneuver] [simulation]  # neurofuzzy.data.SimulationConfig: the training set S_p
     [holdout]    method = "random", n = 32, seed = 1, alpha = 0.0   # held-out parameter vectors, never in S_p
@@ -29,14 +29,23 @@ from neurofuzzy.dynamics import STATE_NAMES
 from neurofuzzy.tms.experiment import SIMULATION_SECTIONS, ExperimentConfig
 from neurofuzzy.utils import read_toml, write_toml
 
-__all__ = ["RunConfig", "InfosetsConfig", "ReportConfig", "default_config_path"]
+__all__ = ["RunConfig", "InfosetsConfig", "ReportConfig", "default_config_path", "single_maneuver_config_path"]
 
 INFOSET_METHODS = ("mvee", "mintrace")
 
 
 def default_config_path() -> Path:
-    """The built-in default: REMUS 100 with fuzzy coefficients (shipped inside the package)."""
+    """The built-in default of ``neurofuzzy run``: REMUS 100 with fuzzy coefficients over a maneuver library
+    (:class:`neurofuzzy.pipeline.control_config.ControlRunConfig`), shipped inside the package."""
     return Path(__file__).resolve().parent / "default.toml"
+
+
+def single_maneuver_config_path() -> Path:
+    """The built-in single-maneuver config (one maneuver, :class:`RunConfig`): ``extends = "single_maneuver"``."""
+    return Path(__file__).resolve().parent / "single_maneuver.toml"
+
+
+_BUILTIN = {"default": default_config_path, "single_maneuver": single_maneuver_config_path}
 
 
 @dataclass(frozen=True)
@@ -86,7 +95,7 @@ def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
         return data, path.parent
     if not isinstance(parent, str) or not parent:
         raise ValueError(f"extends: expected a file name or \"default\", got {parent!r}")
-    base_path = default_config_path() if parent == "default" else (path.parent / parent)
+    base_path = _BUILTIN[parent]() if parent in _BUILTIN else (path.parent / parent)
     if not base_path.is_file():
         raise ValueError(f"extends: no such config file {base_path}")
     base, base_dir = _read_with_extends(base_path, seen + (path.resolve(),))
@@ -96,6 +105,17 @@ def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
         base.get("vehicle", {}).pop("preset", None)  # a variant's vehicle replaces the base's, not adds to it
         base.get("vehicle", {}).pop("file", None)
     return _merge(base, data), base_dir
+
+
+def read_config(cls, path: str | os.PathLike | None, default: Path):
+    """``cls.from_dict`` of the TOML at ``path`` (``default`` when None) with its ``extends`` chain resolved; a
+    ValueError names the file first."""
+    path = Path(path) if path is not None else default
+    try:
+        data, base_dir = _read_with_extends(path, ())
+        return cls.from_dict(data, base_dir=base_dir)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
 
 
 def _section(cls, d: Mapping[str, Any], name: str):
@@ -161,16 +181,13 @@ class RunConfig:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike | None = None) -> "RunConfig":
-        """Read ``path`` (the built-in default when None); errors start with the file name and the key.
+        """Read ``path`` (the built-in single-maneuver config when None); errors start with the file name and the
+        key.
 
-        ``extends = "base.toml"`` (relative to the file, or ``"default"`` for the built-in config) reads the base
-        first and lays this file's tables over it, key by key, so a variant states only what it changes."""
-        path = Path(path) if path is not None else default_config_path()
-        try:
-            data, base_dir = _read_with_extends(path, ())
-            return cls.from_dict(data, base_dir=base_dir)
-        except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from None
+        ``extends = "base.toml"`` (relative to the file, or ``"single_maneuver"`` / ``"default"`` for a built-in
+        config) reads the base first and lays this file's tables over it, key by key, so a variant states only what
+        it changes."""
+        return read_config(cls, path, single_maneuver_config_path())
 
     def to_dict(self) -> dict:
         out = self.simulation.to_dict()

@@ -6,12 +6,12 @@ import re
 import pytest
 
 from neurofuzzy.cli import main
-from neurofuzzy.pipeline import RunConfig, default_config_path
+from neurofuzzy.pipeline import RunConfig, single_maneuver_config_path
 from neurofuzzy.utils import read_toml, write_toml
 
 
 def _base() -> dict:
-    return read_toml(default_config_path())
+    return read_toml(single_maneuver_config_path())
 
 
 def test_default_config_reads_and_round_trips(tmp_path):

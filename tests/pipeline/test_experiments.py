@@ -28,7 +28,7 @@ def test_dataset_config_and_vehicle_file_are_valid():
 
 def test_extends_merges_key_by_key(tmp_path):
     base = RunConfig.from_toml()
-    write_toml({"extends": "default", "tms": {"train_all": True}, "fuzzy": {"B": {"spread": 0.01}}},
+    write_toml({"extends": "single_maneuver", "tms": {"train_all": True}, "fuzzy": {"B": {"spread": 0.01}}},
                tmp_path / "v.toml")
     v = RunConfig.from_toml(tmp_path / "v.toml")
     assert v.tms.train_all and not base.tms.train_all

@@ -1,0 +1,257 @@
+"""The configuration of a run that identifies the model of the *controlled* vehicle over a maneuver library.
+
+A run config with a ``[library]`` section (the built-in default has one) is read by :class:`ControlRunConfig`::
+
+    [vehicle] [fuzzy] [sampling]       # as neurofuzzy.data.SimulationConfig: the vehicle, p̃ and the grid S_p
+    [simulation]  duration = 60.0, step = 0.02, method = "rk4", dtype = "float64"
+    [envelope]    rudder_deg = 15.0, stern_deg = 10.0, rpm = [600.0, 1500.0], depth = [10.0, 10.0], speed = [...]
+    [library]     train = { zigzag = 2, ... }, validation = { ... }, test = { ... }, seeds = [0, 1, 2]
+                  holdout_vectors = 16, vector_seed = 7, store_every = 0.1, chunk = 8
+    [tube]        spread_factor = 1.5, floor = 1e-4    |  tolerances = { x = 1.0, ... } (physical units, all 12)
+    [tms]         rules = [1, 2, 4], epsilon_star = 0.25, dt = 0.1, substeps = 2, premise_states = ["u", "theta"]
+                  ridge = 1e-6, max_samples = 40000, rule_init = "kmeans", baselines = ["arx", "mlp"],
+                  dtype = "float32", threads = 1
+    [report]      states = ["z", "theta", "psi", "u"], alphas = [0.0, 0.5, 1.0]
+
+Every section is a frozen dataclass that checks itself; a bad key, type or range raises ``ValueError`` naming it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+from neurofuzzy.data.checks import check_keys, check_table, choice, integer, real
+from neurofuzzy.data.config import SimulationConfig
+from neurofuzzy.dynamics import STATE_NAMES
+from neurofuzzy.dynamics.library import KINDS, Envelope
+
+__all__ = ["LibraryConfig", "ControlTubeConfig", "ControlTMSConfig", "ControlReportConfig", "ControlRunConfig",
+           "is_control_config"]
+
+BASELINES = ("arx", "mlp")
+
+
+def _counts(d: Any, where: str) -> dict[str, int]:
+    check_table(d, where)
+    out = {}
+    for kind, n in d.items():
+        if kind not in KINDS:
+            raise ValueError(f"{where}.{kind}: unknown maneuver kind (valid: {', '.join(sorted(KINDS))})")
+        out[kind] = integer(n, f"{where}.{kind}", low=0)
+    if not sum(out.values()):
+        raise ValueError(f"{where}: draw at least one maneuver")
+    return out
+
+
+@dataclass(frozen=True)
+class LibraryConfig:
+    """How many maneuvers of each kind each split draws from the envelope, and with which seeds."""
+
+    train: Mapping[str, int]
+    validation: Mapping[str, int]
+    test: Mapping[str, int]
+    seeds: tuple[int, int, int] = (0, 1, 2)
+    holdout_vectors: int = 16
+    vector_seed: int = 7
+    store_every: float = 0.1
+    chunk: int = 8
+
+    def __post_init__(self) -> None:
+        for name in ("train", "validation", "test"):
+            object.__setattr__(self, name, _counts(getattr(self, name), f"library.{name}"))
+        seeds = tuple(integer(s, "library.seeds") for s in self.seeds)
+        if len(seeds) != 3 or len(set(seeds)) != 3:
+            raise ValueError(f"library.seeds: give three different seeds (train, validation, test), got {list(seeds)}")
+        object.__setattr__(self, "seeds", seeds)
+        object.__setattr__(self, "holdout_vectors", integer(self.holdout_vectors, "library.holdout_vectors", low=1))
+        object.__setattr__(self, "vector_seed", integer(self.vector_seed, "library.vector_seed"))
+        object.__setattr__(self, "store_every", real(self.store_every, "library.store_every", low=0.0, low_open=True))
+        object.__setattr__(self, "chunk", integer(self.chunk, "library.chunk", low=1))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["seeds"] = list(self.seeds)
+        return {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class ControlTubeConfig:
+    """D_add of eq. 7 per maneuver: the spread rule ε_add,i = max((k d_i)², floor), or ``tolerances``: the
+    admissible error of every state in physical units (m, rad, m/s, rad/s), ε_add,i = tolerance_i²."""
+
+    spread_factor: float = 1.5
+    floor: float = 1e-4
+    tolerances: Mapping[str, float] | None = None
+
+    def __post_init__(self) -> None:
+        real(self.spread_factor, "tube.spread_factor", low=0.0, low_open=True)
+        real(self.floor, "tube.floor", low=0.0, low_open=True)
+        if self.tolerances is not None:
+            check_table(self.tolerances, "tube.tolerances")
+            missing = [s for s in STATE_NAMES if s not in self.tolerances]
+            extra = [s for s in self.tolerances if s not in STATE_NAMES]
+            if missing or extra:
+                raise ValueError(f"tube.tolerances: give every state {list(STATE_NAMES)} once (missing {missing}, "
+                                 f"unknown {extra})")
+            object.__setattr__(self, "tolerances", {s: real(self.tolerances[s], f"tube.tolerances.{s}", low=0.0,
+                                                            low_open=True) for s in STATE_NAMES})
+
+    def to_dict(self) -> dict:
+        d = {"spread_factor": self.spread_factor, "floor": self.floor}
+        if self.tolerances is not None:
+            d["tolerances"] = dict(self.tolerances)
+        return d
+
+
+@dataclass(frozen=True)
+class ControlTMSConfig:
+    """The candidates (rule counts of the physics-structured fuzzy model) and how they are identified."""
+
+    rules: tuple[int, ...] = (1, 2, 4)
+    epsilon_star: float = 0.25
+    dt: float = 0.1
+    substeps: int = 2
+    premise_states: tuple[str, ...] = ("u", "theta")
+    ridge: float = 1e-6
+    max_samples: int = 40000
+    rule_init: str = "kmeans"
+    baselines: tuple[str, ...] = BASELINES
+    mlp_epochs: int = 60
+    dtype: str = "float32"
+    threads: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        rules = tuple(integer(r, "tms.rules", low=1) for r in self.rules)
+        if not rules or len(set(rules)) != len(rules):
+            raise ValueError(f"tms.rules: give distinct rule counts >= 1, got {list(self.rules)}")
+        object.__setattr__(self, "rules", tuple(sorted(rules)))
+        real(self.epsilon_star, "tms.epsilon_star", low=0.0, low_open=True)
+        real(self.dt, "tms.dt", low=0.0, low_open=True)
+        integer(self.substeps, "tms.substeps", low=1)
+        for s in self.premise_states:
+            if s not in STATE_NAMES:
+                raise ValueError(f"tms.premise_states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
+        object.__setattr__(self, "premise_states", tuple(self.premise_states))
+        real(self.ridge, "tms.ridge", low=0.0)
+        integer(self.max_samples, "tms.max_samples", low=100)
+        choice(self.rule_init, ("kmeans", "fcm", "subtractive"), "tms.rule_init")
+        for b in self.baselines:
+            choice(b, BASELINES, "tms.baselines")
+        object.__setattr__(self, "baselines", tuple(self.baselines))
+        integer(self.mlp_epochs, "tms.mlp_epochs", low=1)
+        choice(self.dtype, ("float32", "float64"), "tms.dtype")
+        integer(self.threads, "tms.threads", low=0)
+        integer(self.seed, "tms.seed")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class ControlReportConfig:
+    states: tuple[str, ...] = ("z", "theta", "psi", "u")
+    alphas: tuple[float, ...] = (0.0, 0.5, 1.0)
+
+    def __post_init__(self) -> None:
+        for s in self.states:
+            if s not in STATE_NAMES:
+                raise ValueError(f"report.states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
+        alphas = tuple(sorted({real(a, "report.alphas", low=0.0, high=1.0) for a in self.alphas}))
+        if not self.states or not alphas:
+            raise ValueError("report: name at least one state and one α level")
+        object.__setattr__(self, "states", tuple(self.states))
+        object.__setattr__(self, "alphas", alphas)
+
+    def to_dict(self) -> dict:
+        return {"states": list(self.states), "alphas": list(self.alphas)}
+
+
+def _section(cls, d: Any, name: str):
+    check_table(d, name)
+    check_keys(d, [f.name for f in fields(cls)], name)
+    try:
+        return cls(**dict(d))
+    except TypeError as exc:
+        raise ValueError(f"{name}: {exc}") from None
+
+
+_SIM_KEYS = ("description", "vehicle", "fuzzy", "sampling", "simulation")
+
+
+@dataclass(frozen=True)
+class ControlRunConfig:
+    """Everything a maneuver-library run needs (see the module docstring)."""
+
+    simulation: SimulationConfig
+    envelope: Envelope
+    library: LibraryConfig
+    tube: ControlTubeConfig = field(default_factory=ControlTubeConfig)
+    tms: ControlTMSConfig = field(default_factory=ControlTMSConfig)
+    report: ControlReportConfig = field(default_factory=ControlReportConfig)
+
+    def __post_init__(self) -> None:
+        step = self.simulation.simulation.step
+        for key, value in (("library.store_every", self.library.store_every), ("tms.dt", self.tms.dt)):
+            ratio = value / step
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+                raise ValueError(f"{key}: {value} s is not a multiple of simulation.step {step} s")
+        ratio = self.tms.dt / self.library.store_every
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise ValueError(f"tms.dt: {self.tms.dt} s is not a multiple of library.store_every "
+                             f"{self.library.store_every} s")
+        if self.tms.dt > self.simulation.simulation.duration:
+            raise ValueError(f"tms.dt: {self.tms.dt} s is longer than simulation.duration")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None = None) -> "ControlRunConfig":
+        check_table(d, "config")
+        check_keys(d, _SIM_KEYS + ("envelope", "library", "tube", "tms", "report"), "")
+        if "library" not in d:
+            raise ValueError("library: missing section [library] (the maneuvers of each split)")
+        sim = SimulationConfig.from_dict({k: v for k, v in d.items() if k in _SIM_KEYS}, base_dir=base_dir)
+        env = d.get("envelope", {})
+        check_table(env, "envelope")
+        try:
+            envelope = Envelope.from_dict(env)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"envelope: {exc}") from None
+        return cls(simulation=sim, envelope=envelope, library=_section(LibraryConfig, d["library"], "library"),
+                   tube=_section(ControlTubeConfig, d.get("tube", {}), "tube"),
+                   tms=_section(ControlTMSConfig, d.get("tms", {}), "tms"),
+                   report=_section(ControlReportConfig, d.get("report", {}), "report"))
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike | None = None) -> "ControlRunConfig":
+        """Read ``path`` (the built-in default when None), ``extends`` resolved; errors name the file and key."""
+        from neurofuzzy.pipeline.config import default_config_path, read_config
+
+        return read_config(cls, path, default_config_path())
+
+    def to_dict(self) -> dict:
+        sim = self.simulation.to_dict()
+        sim.pop("maneuver", None)
+        return {**sim, "envelope": self.envelope.to_dict(), "library": self.library.to_dict(),
+                "tube": self.tube.to_dict(), "tms": self.tms.to_dict(), "report": self.report.to_dict()}
+
+    def fingerprint(self) -> str:
+        blob = json.dumps(self.to_dict(), sort_keys=True, default=str).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def is_control_config(path: str | os.PathLike | None) -> bool:
+    """True when the config (its ``extends`` chain resolved) has a ``[library]`` section."""
+    from neurofuzzy.pipeline.config import _read_with_extends, default_config_path
+
+    path = Path(path) if path is not None else default_config_path()
+    try:
+        data, _ = _read_with_extends(path, ())
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return "library" in data

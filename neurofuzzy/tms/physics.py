@@ -1,0 +1,214 @@
+"""The known structure of eq. 3 that the fuzzy model of the controlled vehicle carries: nominal physics and the way
+the fuzzy parameters enter it, by secants through the vertices of their support.
+
+For the n_p fuzzy parameters p̃_i = ⟨p'_i, p0_i, p''_i⟩ the vehicle is evaluated at V = 1 + 2 n_p points: the
+nominal p0, and p0 with one coordinate moved to its upper end p''_i (i = 1..n_p) or to its lower end p'_i. At each
+point the right-hand side gives the kinematic rates η̇ = J(η)ν (independent of p) and the generalised forces
+F(x, u; p) = τ + τ_liftdrag + τ_crossflow − (C_RB + C_A + D)ν − g(η) (eq. 3's right-hand side before M⁻¹). With the
+normalised parameter deviation
+
+    δ_i = (p_i − p0_i) / (p''_i − p0_i)  if p_i ≥ p0_i,      δ_i = (p_i − p0_i) / (p0_i − p'_i)  otherwise
+
+(δ ∈ [−1, 1]^n_p on the support) the forces and the mass matrix are taken on the secants of each coordinate:
+
+    F̃(x, u; p) = F(x, u; p0) + Σ_i δ_i ΔF_i(x, u),   ΔF_i = F(p'' side) − F(p0)  or  F(p0) − F(p' side)
+    M̃(p)       = M(p0) + Σ_i δ_i ΔM_i,               ν̇ = M̃(p)⁻¹ F̃(x, u; p)
+
+This is exact at p0 and at the 2 n_p one-coordinate vertices, and exact everywhere on the support for a parameter
+that enters the forces linearly and not the mass matrix (drag and lift coefficients: C_d, CL_δr, CL_δs, ...).
+Interpolating forces and M (not accelerations) keeps the equilibria right: F̃ = 0 ⇔ ν̇ = 0 for every p, so a
+vehicle in trim is not pushed by the curvature of M(p)⁻¹ (interpolated accelerations make a neutrally damped mode,
+sway, drift by centimetres a minute). The fuzzy rules of :mod:`neurofuzzy.tms.physics_model` learn gains on the ΔF_i
+(the cross terms and the curvature in p that secants miss).
+
+M(p) of this vehicle couples only (u, q) and (v, p) (r_bg = [0, 0, z_g], diagonal M_A), so M̃ is eight numbers
+[M11, M15, M55, M22, M24, M44, M33, M66] and its inverse two 2×2 blocks and two reciprocals.
+
+The forces come from :func:`neurofuzzy.dynamics.rhs.rhs_rows` (the simulator's own right-hand side) with M⁻¹ set to
+the identity; :meth:`SecantPhysics.prepare_script` swaps that Python call for a trace of it before TorchScript
+compiles the model.
+
+Shape:
+    x (batch, state) with state = 12, u (batch, control) the actual actuator values, p (batch, param)
+    forces: -> (points, batch, state), rows 0-5 η̇, rows 6-11 [X, Y, Z, K, M, N]
+    mass: p (batch, param) -> (8, batch)
+"""
+
+from typing import Any, Dict, Final, List, Sequence, Tuple
+
+import torch
+from torch import nn
+
+__all__ = ["SecantPhysics"]
+
+_INVERSE_FIELDS = ("i_uu", "i_uq", "i_qq", "i_vv", "i_vp", "i_pp", "i_ww", "i_rr")
+_IDENTITY = {"i_uu": 1.0, "i_uq": 0.0, "i_qq": 1.0, "i_vv": 1.0, "i_vp": 0.0, "i_pp": 1.0, "i_ww": 1.0,
+             "i_rr": 1.0}
+
+
+class _Forces(nn.Module):
+    """[η̇, F] of the simulator's right-hand side with M⁻¹ = I: xr (12, n), ar (3, n), P (fields, n) -> (12, n).
+
+    The cross-flow strips are summed as one (strips, n) tensor: 12 operations instead of the unrolled sum's 105,
+    which matters for the small batches a predictor is called with (per-operation overhead dominates there)."""
+
+    def __init__(self, dtype: torch.dtype = torch.float64) -> None:
+        super().__init__()
+        from neurofuzzy.dynamics.forces import strip_positions
+
+        self.register_buffer("xi", strip_positions(dtype))
+
+    def forward(self, xr: torch.Tensor, ar: torch.Tensor, P: torch.Tensor) -> torch.Tensor:
+        from neurofuzzy.dynamics.params import VehicleParams
+        from neurofuzzy.dynamics.rhs import rhs_rows
+
+        a = tuple(ar.unbind(0))
+        rows = rhs_rows(tuple(xr.unbind(0)) + a, a, VehicleParams(*P.unbind(0)), self.xi)
+        return torch.stack(rows[:12], 0)
+
+
+def _blocks(i_a: torch.Tensor, i_b: torch.Tensor, i_c: torch.Tensor) -> Tuple[torch.Tensor, ...]:
+    det = i_a * i_c - i_b * i_b
+    return i_c / det, -i_b / det, i_a / det
+
+
+def _linear_in_forces(P: torch.Tensor, n: int, up_w: torch.Tensor, down_w: torch.Tensor) -> List[bool]:
+    """Whether the forces are linear in each parameter (equal secant slopes on both sides, to 1e-9 relative, at 64
+    random states and actuator values of a typical range): then one force point serves both sides."""
+    g = torch.Generator().manual_seed(0)
+    k = 64
+    span = torch.tensor([0, 0, 0, 0.5, 0.5, 3.1, 1.0, 0.3, 0.3, 0.5, 0.5, 0.5], dtype=torch.float64)
+    x = (2 * torch.rand(12, k, generator=g, dtype=torch.float64) - 1) * span[:, None]
+    x[6] += 1.3
+    a = (2 * torch.rand(3, k, generator=g, dtype=torch.float64) - 1) * torch.tensor([[0.26], [0.26], [0.0]],
+                                                                                   dtype=torch.float64)
+    a[2] = 300.0 + 1200.0 * torch.rand(k, generator=g, dtype=torch.float64)
+    fn = _Forces(torch.float64)
+    F = [fn(x, a, P[:, j:j + 1].expand(P.shape[0], k))[6:] for j in range(P.shape[1])]  # each (6, k)
+    out = []
+    for i in range(n):
+        s_up, s_down = (F[1 + i] - F[0]) / up_w[i], (F[0] - F[1 + n + i]) / down_w[i]
+        scale = s_up.abs().max().clamp_min(1e-300)
+        out.append(bool(((s_up - s_down).abs().max() <= 1e-9 * scale).item()))
+    return out
+
+
+class SecantPhysics(nn.Module):
+    """Nominal physics with the fuzzy parameters entering by secants (see the module docstring)."""
+
+    n_params: Final[int]
+    n_points: Final[int]
+
+    def __init__(self, vehicle: Any, names: Sequence[str], lower: Sequence[float], nominal: Sequence[float],
+                 upper: Sequence[float], *, dtype: torch.dtype = torch.float64) -> None:
+        super().__init__()
+        from neurofuzzy.dynamics.params import VehicleParams, pack
+
+        lo, nom, hi = (torch.as_tensor([float(v) for v in s], dtype=torch.float64) for s in (lower, nominal, upper))
+        n = len(names)
+        if not (lo.shape == nom.shape == hi.shape == (n,)):
+            raise ValueError(f"lower, nominal and upper need {n} entries each (one per parameter {list(names)})")
+        if bool((lo > nom).any()) or bool((nom > hi).any()):
+            raise ValueError("every fuzzy parameter needs lower <= nominal <= upper")
+        self.names = [str(s) for s in names]
+        self.n_params = n
+        pts = nom.repeat(1 + 2 * n, 1)  # (points, param): p0, then the upper ends, then the lower ends
+        for i in range(n):
+            pts[1 + i, i], pts[1 + n + i, i] = hi[i], lo[i]
+        vehicles = vehicle.with_overrides(**{name: pts[:, i] for i, name in enumerate(self.names)}) if n else vehicle
+        vp = pack(vehicles, 1 + 2 * n, torch.float64)
+        M11, M15, M55 = _blocks(vp.i_uu, vp.i_uq, vp.i_qq)
+        M22, M24, M44 = _blocks(vp.i_vv, vp.i_vp, vp.i_pp)
+        mass = torch.stack([M11, M15, M55, M22, M24, M44, 1.0 / vp.i_ww, 1.0 / vp.i_rr], 0)  # (8, 1 + 2 n)
+        fields = VehicleParams._fields
+        P = torch.stack([torch.full_like(vp.i_uu, _IDENTITY[f]) if f in _IDENTITY else getattr(vp, f)
+                         for f in fields], 0)  # (fields, 1 + 2 n)
+        up_w, down_w = (hi - nom).clamp_min(1e-300), (nom - lo).clamp_min(1e-300)
+        linear = _linear_in_forces(P, n, up_w, down_w)
+        self.linear = [bool(v) for v in linear]
+        # force points: p0, every upper end, and the lower end of each parameter the forces are not linear in
+        keep = [0] + [1 + i for i in range(n)] + [1 + n + i for i in range(n) if not linear[i]]
+        down = [1 + n + i for i in range(n)]
+        down_index = [keep.index(d) if d in keep else keep.index(1 + i) for i, d in enumerate(down)]
+        self.n_points = len(keep)
+        self.register_buffer("force_params", P[:, keep].to(dtype))
+        self.register_buffer("mass_points", mass.to(dtype))
+        self.register_buffer("p_nominal", nom.to(dtype))
+        self.register_buffer("p_up", up_w.to(dtype))
+        self.register_buffer("p_down", down_w.to(dtype))
+        self.register_buffer("up_index", torch.arange(1, n + 1, dtype=torch.long))
+        self.register_buffer("down_index", torch.tensor(down_index, dtype=torch.long))
+        self.register_buffer("is_linear", torch.tensor(self.linear, dtype=torch.bool))
+        self.force_fn = _Forces(dtype)
+
+    def extra_repr(self) -> str:
+        return f"params={self.names}, linear={self.linear}, points={self.n_points}"
+
+    def prepare_script(self) -> None:
+        """Replace the Python right-hand side by its trace, so that ``torch.jit.script`` can compile the model."""
+        from neurofuzzy.utils.jit import quiet_jit
+
+        n = 3 * self.n_points
+        dt = self.force_params.dtype
+        ex = (torch.zeros(12, n, dtype=dt) + 0.1, torch.zeros(3, n, dtype=dt) + 0.1,
+              self.force_params.repeat(1, 3))
+        with quiet_jit():
+            self.force_fn = torch.jit.trace(_Forces(dt), ex, check_trace=False)
+
+    def deviation(self, p: torch.Tensor) -> torch.Tensor:
+        """δ (batch, param): the deviation of p from p0 as a fraction of the support's half on its side."""
+        d = p - self.p_nominal
+        return torch.where(d >= 0, d / self.p_up, d / self.p_down)
+
+    def forces(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """[η̇, F] at every secant point: x (batch, 12), u (batch, 3) -> (points, batch, 12)."""
+        b, v = x.shape[0], self.n_points
+        xr = x.t().unsqueeze(1).expand(12, v, b).reshape(12, v * b)
+        ar = u.t().unsqueeze(1).expand(3, v, b).reshape(3, v * b)
+        P = self.force_params.unsqueeze(2).expand(self.force_params.shape[0], v, b).reshape(-1, v * b)
+        return self.force_fn(xr, ar, P).reshape(12, v, b).permute(1, 2, 0)
+
+    def nominal(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """[η̇, F] at p0 only: x (batch, 12), u (batch, 3) -> (batch, 12)."""
+        b = x.shape[0]
+        P = self.force_params[:, :1].expand(self.force_params.shape[0], b)
+        return self.force_fn(x.t(), u.t(), P).t()
+
+    def secants(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """(η̇ and F at p0: (batch, 12), the scaled force secants δ_i ΔF_i: (batch, param, 6))."""
+        F = self.forces(x, u)  # (points, batch, 12)
+        f0 = F[0]
+        base = f0[:, 6:].unsqueeze(0)  # (1, batch, 6)
+        slope_up = (F.index_select(0, self.up_index)[:, :, 6:] - base) / self.p_up[:, None, None]  # (param, batch, 6)
+        lower = F.index_select(0, self.down_index)[:, :, 6:]
+        slope_down = torch.where(self.is_linear[:, None, None], slope_up,
+                                 (base - lower) / self.p_down[:, None, None])
+        d = (p - self.p_nominal).t().unsqueeze(2)  # (param, batch, 1): p − p0
+        return f0, torch.where(d >= 0, d * slope_up, d * slope_down).permute(1, 0, 2)
+
+    def mass(self, p: torch.Tensor) -> torch.Tensor:
+        """M̃(p) as [M11, M15, M55, M22, M24, M44, M33, M66]: p (batch, param) -> (8, batch)."""
+        n = self.n_params
+        m0 = self.mass_points[:, :1]  # (8, 1)
+        up = self.mass_points[:, 1:1 + n] - m0  # (8, param)
+        down = m0 - self.mass_points[:, 1 + n:]
+        d = self.deviation(p).t().unsqueeze(0)  # (1, param, batch)
+        return m0 + torch.where(d >= 0, d * up.unsqueeze(2), d * down.unsqueeze(2)).sum(1)
+
+    def accelerations(self, force: torch.Tensor, mass: torch.Tensor) -> torch.Tensor:
+        """ν̇ = M̃⁻¹ F: force (batch, 6), mass (8, batch) -> (batch, 6)."""
+        X, Y, Z, K, Mo, N = force.unbind(1)
+        m11, m15, m55, m22, m24, m44, m33, m66 = mass.unbind(0)
+        d1, d2 = m11 * m55 - m15 * m15, m22 * m44 - m24 * m24
+        return torch.stack([(m55 * X - m15 * Mo) / d1, (m44 * Y - m24 * K) / d2, Z / m33,
+                            (m22 * K - m24 * Y) / d2, (m11 * Mo - m15 * X) / d1, N / m66], 1)
+
+    def times_mass(self, acc: torch.Tensor, mass: torch.Tensor) -> torch.Tensor:
+        """M̃ ν̇ (the inverse of :meth:`accelerations`): acc (batch, 6), mass (8, batch) -> (batch, 6)."""
+        a, b, c, d, e, f = acc.unbind(1)
+        m11, m15, m55, m22, m24, m44, m33, m66 = mass.unbind(0)
+        return torch.stack([m11 * a + m15 * e, m22 * b + m24 * d, m33 * c, m24 * b + m44 * d,
+                            m15 * a + m55 * e, m66 * f], 1)
+
+    def to_dict(self) -> Dict[str, List[float]]:
+        return {"names": list(self.names), "nominal": self.p_nominal.tolist()}

@@ -1,0 +1,87 @@
+"""Identification of a :class:`~neurofuzzy.tms.physics_model.PhysicsFuzzyModel` from trajectories: normalised
+scheduling variables, clustered premises, and the consequents by least squares (the ANFIS hybrid rule's
+least-squares half, in force space).
+
+With the premises fixed, the gains g enter the force linearly, so over one step of length Δτ from a sample
+(x(τ), u(τ), p, x(τ+1)) the residual of the secant physics (g = 0), taken to force space,
+
+    r_F = M̃(p) (ν(τ+1) − ν̂_prior(τ+1)) / Δτ  ≈  Σ_i δ_i ΔF_i(x(τ), u(τ)) ⊙ g_i(v),   g_i = Σ_c w̄_c Θ_{c,i} [v, 1]
+
+is linear in the consequents Θ: one ridge least-squares problem per force component j (its regressors
+δ_i ΔF_ij w̄_c [v, 1] over i and c), solved in float64 with λ = ``ridge`` · mean(diag AᵀA). The approximation is
+that the gain acts at x(τ) for the whole step (exact as Δτ → 0; Δτ = 0.1 s by default).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from neurofuzzy.anfis import get_rule_initialiser
+from neurofuzzy.tms.data import TrajectoryData
+from neurofuzzy.tms.identify import one_step_samples
+from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
+
+__all__ = ["fit_physics_model"]
+
+_HALF = math.sqrt(2.0 * math.log(2.0))  # half-width at half maximum of a Gaussian of unit σ
+
+
+@torch.no_grad()
+def _init_premises(model: PhysicsFuzzyModel, x: torch.Tensor, p: torch.Tensor, *, init: str, seed: int,
+                   min_width: float) -> None:
+    z = x.index_select(1, model.premise_index)
+    mean, std = z.mean(0), z.std(0)
+    model.z_mean.copy_(mean)
+    model.z_scale.copy_(torch.where(std > 1e-9 * (1 + mean.abs()), std, torch.ones_like(std)))
+    zn = model.anfis_inputs(x, p)[:, : model.premise_index.numel()]
+    if model.n_rules == 1:
+        centres, spreads = zn.mean(0, keepdim=True), zn.std(0, keepdim=True)
+    else:
+        centres, spreads = get_rule_initialiser(init)(zn, model.n_rules, seed=seed)  # (rules, premise) each
+    half = (spreads * _HALF).clamp_min(min_width * _HALF)
+    model.anfis.mf.init_from_centres(centres.to(zn.dtype), half.to(zn.dtype))
+
+
+@torch.no_grad()
+def _ridge_solve(A: torch.Tensor, y: torch.Tensor, ridge: float) -> torch.Tensor:
+    A, y = A.double(), y.double()
+    G = A.T @ A
+    lam = ridge * float(G.diagonal().mean().clamp_min(1e-300))
+    return torch.linalg.solve(G + lam * torch.eye(G.shape[0], dtype=G.dtype), A.T @ y)
+
+
+@torch.no_grad()
+def fit_physics_model(model: PhysicsFuzzyModel, data: TrajectoryData, *, ridge: float = 1e-6,
+                      max_samples: int = 40000, seed: int = 0, init: str = "kmeans", min_width: float = 0.25
+                      ) -> float:
+    """Premises and consequents of ``model`` from the one-step samples of ``data`` (on the model's time grid), in
+    place; returns the relative RMS of the force residual left after the fit (1 = the secants alone)."""
+    if data.n_params != model.n_params or data.n_states != 12 or data.n_controls != 3:
+        raise ValueError(f"data has (states, controls, params) = ({data.n_states}, {data.n_controls}, "
+                         f"{data.n_params}); the model needs (12, 3, {model.n_params})")
+    step = float(data.t[1] - data.t[0])
+    if abs(step - model.dt) > 1e-6 * model.dt:
+        raise ValueError(f"data step {step:g} s differs from the model step {model.dt:g} s; resample the data")
+    dtype = model.z_mean.dtype
+    x, u, p, xn = (v.to(dtype) for v in one_step_samples(data, max_samples, seed))
+    _init_premises(model, x, p, init=init, seed=seed, min_width=min_width)
+    model.anfis.consequent.zero_()
+    prior = model.step(x, u, p)  # g = 0: the secant physics
+    phys = model.physics
+    r = phys.times_mass((xn - prior)[:, 6:] / model.dt, phys.mass(p))  # (samples, 6) force residual
+    _, dF = phys.secants(x, u, p)  # (samples, param, 6)
+    phi = model.anfis.regressors(model.anfis_inputs(x, p))  # (samples, rules · terms)
+    rules, terms = model.anfis.consequent.shape[:2]
+    theta = torch.zeros(rules, terms, model.n_params * 6, dtype=torch.float64)
+    left = torch.zeros(6, dtype=torch.float64)
+    for j in range(6):
+        A = (dF[:, :, j, None] * phi[:, None, :]).flatten(1)  # (samples, param · rules · terms)
+        sol = _ridge_solve(A, r[:, j], ridge)
+        left[j] = (A.double() @ sol - r[:, j].double()).square().mean() / r[:, j].double().square().mean() \
+            .clamp_min(1e-300)
+        for i in range(model.n_params):
+            theta[:, :, i * 6 + j] = sol.reshape(model.n_params, rules, terms)[i]
+    model.anfis.consequent.copy_(theta.to(dtype))
+    return float(left.mean().sqrt())
