@@ -10,7 +10,7 @@ A run config with a ``[library]`` section (the built-in default has one) is read
     [tube]        spread_factor = 1.5, floor = 1e-4    |  tolerances = { x = 1.0, ... } (physical units, all 12)
     [tms]         rules = [1, 2, 4], epsilon_star = 0.25, dt = 0.1, substeps = 2, premise_states = ["u", "theta"]
                   ridge = 1e-6, max_samples = 40000, rule_init = "kmeans", baselines = ["arx", "mlp"],
-                  dtype = "float32", threads = 1
+                  polish_epochs = 30, polish_lam = 10.0, dtype = "float32", threads = 1
     [report]      states = ["z", "theta", "psi", "u"], alphas = [0.0, 0.5, 1.0]
 
 Every section is a frozen dataclass that checks itself; a bad key, type or range raises ``ValueError`` naming it.
@@ -122,6 +122,8 @@ class ControlTMSConfig:
     rule_init: str = "kmeans"
     baselines: tuple[str, ...] = BASELINES
     mlp_epochs: int = 60
+    polish_epochs: int = 30
+    polish_lam: float = 10.0
     dtype: str = "float32"
     threads: int = 1
     seed: int = 0
@@ -146,6 +148,8 @@ class ControlTMSConfig:
         object.__setattr__(self, "baselines", tuple(self.baselines))
         integer(self.mlp_epochs, "tms.mlp_epochs", low=1)
         choice(self.dtype, ("float32", "float64"), "tms.dtype")
+        integer(self.polish_epochs, "tms.polish_epochs", low=0)
+        real(self.polish_lam, "tms.polish_lam", low=0.0)
         integer(self.threads, "tms.threads", low=0)
         integer(self.seed, "tms.seed")
 
