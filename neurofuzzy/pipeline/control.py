@@ -151,6 +151,7 @@ def run_control(cfg: ControlRunConfig, out_dir: str | os.PathLike, *, resume: bo
 
 def _stages(cfg, out, record, seconds, progress, echo) -> ControlRunResult:
     from neurofuzzy.pipeline import control_export, control_report
+    from neurofuzzy.pipeline.control_proximity import selected_proximity
     from neurofuzzy.tms.model_space import run_model_space
 
     def timed(name, fn, *args):
@@ -165,6 +166,11 @@ def _stages(cfg, out, record, seconds, progress, echo) -> ControlRunResult:
     space = timed("tms", run_model_space, cfg, sets["train"], splits, out / CONTROL_FILES["checkpoints"],
                   out / CONTROL_FILES["tensorboard"], echo)
     record.mark("tms", selected=None if space.selected is None else space.selected.name)
+    if record.done("proximity"):
+        space.proximity = timed("proximity", lambda: record.stages["proximity"].get("result"))
+    else:
+        space.proximity = timed("proximity", selected_proximity, cfg, sets["test"], splits["test"], space)
+        record.mark("proximity", result=space.proximity)
     if record.done("export"):  # resumed: the files are written; the report needs only the eager predictor
         exported = timed("export", control_export.eager_predictor, cfg, sets["train"], splits["train"], space)
     else:

@@ -82,6 +82,7 @@ def build_summary(cfg, sets: dict, splits: dict, space, exported, seconds: dict)
                                             "vertices": sel.scores[REPORTING].vertices,
                                             "random": sel.scores[REPORTING].random},
         "verdict": verdict(space),
+        "proximity": getattr(space, "proximity", None),
         "splits": {name: _split_info(name, sets[name], splits[name]) for name in SPLITS},
         "envelope": cfg.envelope.to_dict(), "tube": cfg.tube.to_dict(), "dt": float(cfg.tms.dt),
         "state_names": list(_STATES), "param_names": list(sets["train"].fuzzy["names"]),
@@ -125,12 +126,27 @@ def report_markdown(summary: dict) -> str:
         lines.append(f"- `{name}`: {len(info['maneuvers'])} maneuvers ({', '.join(info['kinds'])}) × "
                      f"{info['vectors']} parameter vectors {info['roles']}, {info['steps']} steps of {info['dt']:g} s"
                      + (f", {info['failed']} failed" if info["failed"] else ""))
+    prox = summary.get("proximity")
+    if prox:
+        lines += ["", "## Fuzzy proximity (eq. 8)", "",
+                  f"On test maneuver `{prox['maneuver']}` (the selected model's worst), r(p) = max over time of the "
+                  f"tube level of the true state around the prediction for the same p; its α-cuts are the ranges "
+                  f"of r over each α-cut box of p̃ ({prox['evaluations']} simulated vehicles: each box's 3^n grid, "
+                  f"then a pattern search for the min and the max).", "",
+                  "| α | min r | max r |", "|---|---|---|"]
+        lines += [f"| {a:g} | {_fmt(lo)} | {_fmt(hi)} |" for a, lo, hi in
+                  zip(prox["alphas"], prox["lower"], prox["upper"])]
+        lines += ["", f"Necessity that r ≤ ε*: {prox['necessity']:g}; possibility: {prox['possibility']:g} (1 for both: "
+                      f"within ε* on the whole support). Largest r found at the support's vertices: "
+                      f"{_fmt(prox['vertex_max'])}.", "", "![μ_Ẽ](proximity.png)"]
     lines += ["", "![ε-level against complexity](tms_complexity.png)", "",
               "![A test maneuver: the inclusion and the model](fuzzy_trajectories.png)", "",
               "In the trajectory figure the grey lines are the simulated vehicle at the nominal, the vertices and the "
               "random draws of p (the inclusion); the shaded bands are the selected model's α-level tube (its "
               "rollouts at the centre and corners of each α-cut box of p̃); the dotted lines bound the tube "
-              "E(x̂(τ; p0), ε*·D_add) around the model's nominal prediction. A band may leave the dotted tube: "
+              "E(x̂(τ; p0), ε*·D_add) around the model's nominal prediction. The maneuver drawn is open loop (its "
+              "actuators do not depend on p; under a closed-loop law each vehicle has its own actuator history, "
+              "which the scoring uses row by row). A band may leave the dotted tube: "
               "the tube is a joint 12-D ellipsoid scaled by ε*, drawn here per state, and eq. 7 asks each true "
               "trajectory to lie in the tube around the model's prediction *for its own p*, not around p0's.", ""]
     return "\n".join(lines)
@@ -161,6 +177,41 @@ def complexity_figure(summary: dict, path: Path) -> Path:
     ax.set_ylabel("ε-level (dimensionless, log scale)")
     ax.set_title("Scale of complexity: ε-level of each candidate on each split; baselines dotted (test split)")
     ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+def open_loop_maneuver(split) -> int:
+    """The first open-loop maneuver of the split (0 if none): its actuators do not depend on p, so the model's
+    α-level tube driven by one actuator sequence is comparable with the inclusion's spread."""
+    from neurofuzzy.dynamics.library import KINDS
+
+    return next((i for i, k in enumerate(split.kinds) if KINDS[k].law is None), 0)
+
+
+def proximity_figure(summary: dict, path: Path) -> Path:
+    """μ_Ẽ of eq. 8: each α-cut [min r, max r] drawn at height α, ε* marked."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from neurofuzzy.utils import save_png
+
+    prox = summary["proximity"]
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    for a, lo, hi in zip(prox["alphas"], prox["lower"], prox["upper"]):
+        ax.plot([lo, hi], [a, a], "C0-", lw=2)
+        ax.plot([lo, hi], [a, a], "C0|", ms=8)
+    ax.plot(prox["lower"], prox["alphas"], "C0:", lw=0.8)
+    ax.plot(prox["upper"], prox["alphas"], "C0:", lw=0.8)
+    ax.axvline(summary["epsilon_star"], color="red", lw=1, label="ε*")
+    ax.set_xlabel("proximity r (tube level, dimensionless)")
+    ax.set_ylabel("membership α")
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_title(f"Fuzzy proximity μ_Ẽ (eq. 8) on {prox['maneuver']}: N = {prox['necessity']:g}, "
+                 f"Π = {prox['possibility']:g}", fontsize=9)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     return save_png(fig, path)
 
@@ -213,8 +264,11 @@ def write_report(cfg, sets: dict, splits: dict, space, exported, out: Path, seco
 
     summary = build_summary(cfg, sets, splits, space, exported, seconds)
     complexity_figure(summary, out / CONTROL_FILES["fig_complexity"])
+    if summary.get("proximity"):
+        proximity_figure(summary, out / "proximity.png")
     if exported is not None:
-        trajectories_figure(cfg, splits[REPORTING], exported, out / CONTROL_FILES["fig_trajectories"])
+        trajectories_figure(cfg, splits[REPORTING], exported, out / CONTROL_FILES["fig_trajectories"],
+                            maneuver=open_loop_maneuver(splits[REPORTING]))
     atomic_write_bytes(out / CONTROL_FILES["table"], table_markdown(summary).encode())
     atomic_write_bytes(out / CONTROL_FILES["report"], report_markdown(summary).encode())
     atomic_write_bytes(out / CONTROL_FILES["summary"], json.dumps(summary, indent=2).encode())

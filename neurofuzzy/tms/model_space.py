@@ -38,6 +38,7 @@ class ModelSpaceResult:
     results: list[CandidateResult]
     models: dict[str, Any] = field(default_factory=dict)  # name -> fitted model (baselines with a model too)
     selected_index: int | None = None
+    proximity: dict | None = None  # eq. 8 for the selected model (neurofuzzy.pipeline.control_proximity)
 
     @property
     def selected(self) -> CandidateResult | None:
@@ -96,6 +97,7 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
     out = ModelSpaceResult(results=[])
 
     def keep(path_name: str, build, loader=PhysicsFuzzyModel.from_payload):
+        cached = ckdir is not None and (ckdir / f"{path_name}.pt").exists()
         if ckdir is None:
             result, model = build()
         else:
@@ -104,6 +106,8 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
         if model is not None:
             out.models[result.name] = model
         _say(echo, _line(result, eps_star))
+        if cached:  # logged when it was built: a resumed run adds no second copy of its events
+            return result, model
         logger = TensorBoardLogger(None if log_dir is None else Path(log_dir) / path_name)
         logger.scalars({f"epsilon/{s}": result.epsilon(s) for s in SPLITS}, 0)
         logger.hparams({"name": result.name, "rules": result.rules or 0, "parameters": result.parameters},

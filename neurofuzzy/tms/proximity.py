@@ -6,10 +6,11 @@ read as "at every time") is r(p) = max_τ (x̂(τ; p) − x(τ; p))ᵀ D_add⁻�
 
     μ_Ẽ(y) = sup { μ(p) : r(p) = y },
 
-whose α-cut is [min, max] of r over the α-cut of p̃ (r continuous, α-cuts connected). With sampled parameter
-vectors the α-cut is approximated by [min, max] of r_w over the samples with μ(p_w) ≥ α; α-levels that no sample
-reaches get NaN (for the necessity below they take the bound that nesting gives: the max of the last populated
-cut below them). Adequacy is read off μ_Ẽ as the degrees of the statement "Ẽ ≤ ε*":
+whose α-cut is [min, max] of r over the α-cut of p̃ (r continuous, α-cuts connected).
+:func:`proximity_by_extension` computes those ranges by searching each α-cut box (what the maneuver-library run
+reports). :func:`fuzzy_proximity` (the single-maneuver pipeline's) only filters given samples: it approximates the
+α-cut by [min, max] of r_w over the samples with μ(p_w) ≥ α, and α-levels that no sample reaches get NaN (for the
+necessity below they take the bound that nesting gives: the max of the last populated cut below them). Adequacy is read off μ_Ẽ as the degrees of the statement "Ẽ ≤ ε*":
 
     necessity   N = 1 − sup{α : max Ẽ_α > ε*}   (1: within ε* on the whole support; 0: not even at the nominal)
     possibility Π = sup{α : min Ẽ_α ≤ ε*}   (a cut no sample reaches counts when its nesting bound is ≤ ε*)
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 import torch
 
-__all__ = ["DEFAULT_ALPHAS", "FuzzyProximity", "fuzzy_proximity"]
+__all__ = ["DEFAULT_ALPHAS", "FuzzyProximity", "fuzzy_proximity", "proximity_by_extension", "degrees"]
 
 DEFAULT_ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
@@ -63,12 +64,34 @@ def fuzzy_proximity(distances: torch.Tensor, membership: torch.Tensor | None, ep
     for h in hi:
         last = h if h == h else last
         bound.append(last)
-    above = [a for a, h in zip(alphas, bound) if h > epsilon_star]
-    # a cut is possibly within ε* if its smallest distance is, or if its nesting bound already is (a non-empty cut
-    # whose max is ≤ ε* has its min ≤ ε* too): so Π ≥ N, as for any normal fuzzy set
-    below = [a for a, low, b in zip(alphas, lo, bound)
+    necessity, possibility = degrees(alphas, lo, bound, epsilon_star)
+    return FuzzyProximity(alphas, tuple(lo), tuple(hi), necessity, possibility)
+
+
+def degrees(alphas: tuple[float, ...], lower: list[float], upper: list[float], epsilon_star: float
+            ) -> tuple[float, float]:
+    """(necessity, possibility) of "Ẽ ≤ ε*" from the α-cuts [lower, upper] (NaN lower: an unknown cut, whose upper
+    is a nesting bound), on the α grid, conservatively (see the module docstring)."""
+    above = [a for a, h in zip(alphas, upper) if h > epsilon_star]
+    # a cut is possibly within ε* if its smallest distance is, or if its (bound on the) largest already is: Π ≥ N
+    below = [a for a, low, b in zip(alphas, lower, upper)
              if (low == low and low <= epsilon_star) or b <= epsilon_star]
     # on the grid the sup lies in [max(above), next α): take the next α (conservative)
     nxt = [a for a in alphas if above and a > max(above)]
     necessity = 1.0 if not above else (1.0 - min(nxt) if nxt else 0.0)
-    return FuzzyProximity(alphas, tuple(lo), tuple(hi), float(necessity), float(max(below)) if below else 0.0)
+    return float(necessity), float(max(below)) if below else 0.0
+
+
+def proximity_by_extension(distance, fuzzy, epsilon_star: float, alphas: tuple[float, ...] = DEFAULT_ALPHAS, *,
+                           points: int = 3, refine: int = 2) -> FuzzyProximity:
+    """Eq. 8 by Zadeh's extension principle: the α-cuts of Ẽ = r(p̃) are the ranges of the distance
+    ``distance(P (batch, param)) -> (batch,)`` over each α-cut box of the fuzzy vector ``fuzzy``, searched by
+    :func:`neurofuzzy.fuzzy.extend` (the 3^n grid of each box — vertices, centre, edge and face midpoints — then a
+    pattern search for the min and the max); no cut is empty."""
+    from neurofuzzy.fuzzy import extend
+
+    a, lo, hi = extend(distance, fuzzy, alphas, points=points, refine=refine)
+    alphas_t = tuple(float(v) for v in a)
+    lower, upper = [float(v) for v in lo], [float(v) for v in hi]
+    necessity, possibility = degrees(alphas_t, lower, upper, epsilon_star)
+    return FuzzyProximity(alphas_t, tuple(lower), tuple(upper), necessity, possibility)
