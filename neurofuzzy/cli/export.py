@@ -27,6 +27,9 @@ def _export(args: argparse.Namespace) -> int:
     pred, horizon = predictor_from_checkpoint(args.checkpoint, dataset=args.dataset)
     out = Path(args.out) if args.out else Path(args.checkpoint).resolve().parent
     ts = save_torchscript(pred, out / f"{args.stem}.ts")
-    pt2 = save_program(pred, out / f"{args.stem}.pt2", horizon=args.horizon or horizon)
+    if horizon == 0 and args.horizon is None:  # a physics-structured model: its .pt2 is one step (any horizon)
+        pt2 = save_program(pred, out / f"{args.stem}.pt2", method="step")
+    else:
+        pt2 = save_program(pred, out / f"{args.stem}.pt2", horizon=args.horizon or horizon)
     print(f"wrote {ts} and {pt2} ({pred.rules} rules, {pred.p_dim} fuzzy parameters, Δτ = {pred.dt:g} s)")
     return 0

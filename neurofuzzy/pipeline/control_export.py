@@ -60,6 +60,26 @@ def eager_predictor(cfg, train_set, split, space) -> Any:
     return make_predictor(space.selected_model, space.selected, cfg, train_set, split).eval()
 
 
+_BUILT_IN = {"format", "format_version", "state_names", "control_names", "param_names", "p_dim", "dt",
+             "epsilon_level", "epsilon_star", "rules", "dtype", "fuzzy", "envelope"}
+
+
+def predictor_from_selected(ckpt: dict) -> Any:
+    """The predictor of a maneuver-library run's ``selected.pt`` (its model, metadata and envelope as exported)."""
+    from neurofuzzy.export import FuzzyPredictor
+    from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
+
+    model = PhysicsFuzzyModel.from_payload(ckpt)
+    meta = ckpt["predictor_metadata"]
+    fz, names = meta["fuzzy"], meta["param_names"]
+    return FuzzyPredictor(model, fuzzy_lower=[fz[n][0] for n in names], fuzzy_nominal=[fz[n][1] for n in names],
+                          fuzzy_upper=[fz[n][2] for n in names], state_names=meta["state_names"],
+                          control_names=meta["control_names"], param_names=names, dt=meta["dt"],
+                          epsilon_level=meta["epsilon_level"], epsilon_star=meta["epsilon_star"],
+                          rules=meta["rules"], envelope=ckpt["envelope"],
+                          extra_metadata={k: v for k, v in meta.items() if k not in _BUILT_IN}).eval()
+
+
 def export_selected(cfg, train_set, split, space, out: Path, echo) -> Any:
     """Write ``predictor.ts``, ``predictor.pt2`` and ``selected.pt``; returns the (eager) predictor, or None."""
     from neurofuzzy.export import save_program, save_torchscript

@@ -1,7 +1,8 @@
 """Rebuild an exported predictor from a checkpoint: ``neurofuzzy export CHECKPOINT``.
 
 Accepted checkpoints:
-- ``selected.pt`` of a run (kind ``selected-model``): carries the predictor's metadata;
+- ``selected.pt`` of a run (kind ``selected-model``): carries the predictor's metadata (a maneuver-library run's
+  physics-structured model is re-exported with its envelope, its ``.pt2`` one model step);
 - a candidate's ``checkpoints/<name>.result.pt`` (kind ``tms-result``): the fuzzy specs and names are read from the
   run's ``dataset.pt`` (found two folders up, or given), Δτ from the model, ε* from the stored TMS config.
 """
@@ -19,7 +20,8 @@ __all__ = ["predictor_from_checkpoint"]
 
 def predictor_from_checkpoint(path: str | os.PathLike, *, dataset: str | os.PathLike | None = None
                               ) -> tuple[FuzzyPredictor, int]:
-    """(predictor, export horizon in model steps) from a checkpoint file (see the module docstring)."""
+    """(predictor, export horizon in model steps; 0: export one step) from a checkpoint file (see the module
+    docstring)."""
     from neurofuzzy.pipeline.stages import SELECTED_KIND
     from neurofuzzy.tms import FuzzyDynamicModel
     from neurofuzzy.tms.trainer import RESULT_KIND
@@ -28,6 +30,10 @@ def predictor_from_checkpoint(path: str | os.PathLike, *, dataset: str | os.Path
     path = Path(path)
     ckpt = load_checkpoint(path)
     kind = ckpt.get("kind")
+    if kind == SELECTED_KIND and ckpt.get("model_kind") == "physics":  # a maneuver-library run: a step program
+        from neurofuzzy.pipeline.control_export import predictor_from_selected
+
+        return predictor_from_selected(ckpt), 0
     model = FuzzyDynamicModel.from_payload(ckpt)
     if kind == SELECTED_KIND:
         meta = json.loads(ckpt["predictor_metadata"])
