@@ -118,7 +118,7 @@ def make_split(name: str, ms: ManeuverSet, cfg: ControlRunConfig) -> Split:
     act = ms.actuators[:, :, : n * k].reshape(*ms.actuators.shape[:2], n, k, 3).mean(3)
     tol = None if cfg.tube.tolerances is None else torch.tensor([cfg.tube.tolerances[s] for s in
                                                                   ("x", "y", "z", "phi", "theta", "psi", "u", "v",
-                                                                   "w", "p", "q", "r")])
+                                                                   "w", "p", "q", "r")], dtype=torch.float64)
     eps_add = tube_rule(states, ms.ok, ms.nominal_index, factor=cfg.tube.spread_factor, floor=cfg.tube.floor,
                         tolerances=tol)
     from neurofuzzy.tms.data import TrajectoryData

@@ -122,21 +122,23 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
             left = fit_physics_model(model, fit_data, ridge=tms.ridge, max_samples=tms.max_samples,
                                      seed=tms.seed, init=tms.rule_init)
             message = f"force residual left by the rules: {left:.3f} of the secants' (1 = the rules add nothing)"
-            model = model.to(dtype)
+            # the model as its checkpoint reloads it: from_payload builds the physics in ``dtype``, which in float32
+            # differs in the last bit from ``.to(dtype)`` of the float64 build; so scored = saved = exported
+            model = PhysicsFuzzyModel.from_payload(model.to(dtype).checkpoint_payload())
             fit_s = time.perf_counter() - t0
             t0 = time.perf_counter()
-            scores = {"train": score_model(model.rollout, splits["train"])}
+            scores = {"train": score_model(model.rollout, splits["train"], dtype=dtype)}
             if scores["train"].epsilon > eps_star and tms.polish_epochs:  # eq. 7 binds: train under its penalty
                 t1 = time.perf_counter()
                 rep = polish_physics_model(model, splits["train"], epsilon_star=eps_star, epochs=tms.polish_epochs,
                                            lam=tms.polish_lam, seed=tms.seed)
                 fit_s += time.perf_counter() - t1
                 message += f"; {rep.message}"
-                scores["train"] = score_model(model.rollout, splits["train"])
+                scores["train"] = score_model(model.rollout, splits["train"], dtype=dtype)
             else:
                 message += ("; eq. 7 penalty inactive (every training state lies in the ε* tube around its "
                             "prediction): no polish")
-            scores.update({s: score_model(model.rollout, splits[s]) for s in SPLITS if s != "train"})
+            scores.update({s: score_model(model.rollout, splits[s], dtype=dtype) for s in SPLITS if s != "train"})
             ok = is_adequate(scores, eps_star)
             return CandidateResult(name=f"C={c}", kind="candidate", rules=c, parameters=model.num_parameters(),
                                    scores=scores, adequate=ok, status="adequate" if ok else "inadequate",

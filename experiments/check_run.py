@@ -1,0 +1,249 @@
+"""Recompute the claims of a maneuver-library run (``neurofuzzy run``, a config with [library]) from its files.
+
+    python experiments/check_run.py out/run          # prints a table; exit 0 when every claim reproduces, else 1
+
+Independent of the code that made the claims: this script reads the split files (``train.pt``, ...), the models in
+``checkpoints/`` and the shipped ``predictor.ts``, and recomputes with its own few lines (it does not import
+``neurofuzzy.tms.scores``, ``selection`` or ``model_space``, and checks that nothing it imports did):
+
+1. each split on the model grid: states every Δτ, the stored actuator means averaged over each Δτ;
+2. each maneuver's D_add by the config's [tube] rule, ε_add,i = max((k·d_i)², floor) with
+   d_i = max over the maneuver's ok vectors and model-grid times of |x_i − x_i,nominal| (or tolerances_i²),
+   against ``summary.json``'s ``splits.<name>.eps_add``;
+3. each candidate's (and baseline's) ε-level on each split, s = max over ok rows and times of
+   (x̂ − x)ᵀ D_add⁻¹ (x̂ − x), x̂ rolled out from the true x(0) under the true controls and the row's p, with its
+   value per maneuver, on the vertices and on the random draws, against ``summary.json``'s ``candidates``;
+4. the selection rule (the first candidate in (rules, parameters) order with ε ≤ ε* on train, holdout_vectors and
+   validation) against ``summary.json``'s ``selected`` and each candidate's ``adequate``;
+5. the test ε-level of ``predictor.ts`` (``torch.jit.load``, the shipped artifact) against the selected
+   candidate's and the predictor's own ``epsilon_level``.
+
+Tolerance: a recomputed value agrees when |a − b| ≤ rtol·max(|a|, |b|) + ATOL, rtol = 1e-6 for a float64 run and
+1e-5 for a float32 one (``tms.dtype``; ``--rtol`` overrides). On the machine that made the run the numbers agree
+bit for bit (the same float64 D_add, the same rollouts in one batch, float32 runs included); the tolerance is for
+recomputing elsewhere: another BLAS, thread count or batch composition reorders sums, and ε (a squared,
+D_add-scaled difference of large states, e.g. x ≈ 100 m against an error of centimetres) amplifies that. Rolling
+the tiny test run's float32 model out one row at a time instead of in one batch moves its ε by 1.5e-6 relative
+(hence 1e-5); the same in float64 moves it by ~1e-14 (1e-6 is ample). A tampered or stale claim is off by far
+more. The models roll out in the run's dtype and are judged against the stored float64 truth, as the run judges
+them; ATOL = 1e-12 only lets exact zeros compare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import torch
+
+SPLITS = ("train", "holdout_vectors", "validation", "test")
+SELECTING = SPLITS[:3]
+STATES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+RTOL = {"float64": 1e-6, "float32": 1e-5}  # by the run's tms.dtype (see the module docstring)
+ATOL = 1e-12
+FORBIDDEN = ("neurofuzzy.tms.scores", "neurofuzzy.tms.selection", "neurofuzzy.tms.model_space")
+
+
+# ------------------------------------------------------------------------------------------- data and D_add
+def model_grid(ms, dt: float) -> dict:
+    """The maneuver set on the model grid: states every Δτ, actuators averaged over each Δτ.
+
+    -> {states (maneuver, vector, time, state), controls (maneuver, vector, time - 1, control)}"""
+    h = float(ms.t[1] - ms.t[0])
+    k = round(dt / h)
+    if abs(k * h - dt) > 1e-9 * dt:
+        raise SystemExit(f"tms.dt {dt} is not a multiple of the stored step {h}")
+    n = (ms.t.shape[0] - 1) // k
+    states = ms.states[:, :, 0: n * k + 1: k]  # (maneuver, vector, n + 1, state)
+    blocks = ms.actuators[:, :, : n * k].unflatten(2, (n, k))  # (maneuver, vector, n, k, control)
+    return {"states": states, "controls": blocks.mean(3)}
+
+
+def tube_eps_add(states: torch.Tensor, ok: torch.Tensor, nominal: int, tube: dict) -> torch.Tensor:
+    """D_add's diagonal per maneuver by the [tube] rule: states (maneuver, vector, time, state) -> (maneuver, state)."""
+    M = states.shape[0]
+    if tube.get("tolerances") is not None:
+        tol = torch.tensor([float(tube["tolerances"][s]) for s in STATES], dtype=torch.float64)
+        return (tol ** 2).repeat(M, 1)
+    out = torch.empty(M, states.shape[-1], dtype=torch.float64)
+    for m in range(M):
+        rows = states[m, ok[m]]  # (ok vectors, time, state)
+        d = (rows - states[m, nominal]).abs().amax(dim=(0, 1))  # (state,)
+        out[m] = torch.clamp((float(tube["spread_factor"]) * d) ** 2, min=float(tube["floor"]))
+    return out
+
+
+def epsilon_levels(pred: torch.Tensor, true: torch.Tensor, eps_add: torch.Tensor, ok: torch.Tensor,
+                   roles: tuple) -> dict:
+    """ε-level of predictions pred (maneuver, vector, time, state) of true, its worst per maneuver and per role, the
+    largest |x̂ − x| of each state (physical units) and the number of ok rows."""
+    err = pred.double() - true.double()
+    q = (err ** 2 / eps_add[:, None, None, :]).sum(-1)  # (maneuver, vector, time)
+    q = torch.where(torch.isnan(q), torch.full_like(q, math.inf), q)
+    per_row = torch.where(ok, q.amax(-1), torch.zeros_like(q[..., 0]))  # (maneuver, vector)
+    by_role = {}
+    for role in ("vertex", "random"):
+        cols = [w for w, r in enumerate(roles) if r == role]
+        by_role[role] = float(per_row[:, cols].max()) if cols else None
+    worst = torch.where(ok[:, :, None, None], err.abs(), torch.zeros_like(err)).amax(dim=(0, 1, 2))  # (state,)
+    return {"epsilon": float(per_row.max()), "per_maneuver": per_row.amax(1).tolist(),
+            "vertices": by_role["vertex"], "random": by_role["random"], "worst_deviation": worst.tolist(),
+            "rows": int(ok.sum())}
+
+
+# ------------------------------------------------------------------------------------------------- models
+def load_models(run: Path, summary: dict, fingerprint: str) -> dict:
+    """name -> rollout(x0, u, p) for every candidate and baseline whose model this script can rebuild."""
+    from neurofuzzy.tms.baselines import ARXModel, MLPModel
+    from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, PhysicsModelConfig
+    from neurofuzzy.train import load_checkpoint
+
+    models, last = {}, None  # last: a candidate's payload (the secant baseline is its structure with g = 0)
+    for c in summary["candidates"]:
+        if c["kind"] == "candidate":
+            path = run / "checkpoints" / f"candidate_C{c['rules']}.pt"
+            last = load_checkpoint(path, fingerprint=fingerprint)["model"]  # weights_only loading
+            models[c["name"]] = PhysicsFuzzyModel.from_payload(last).eval().rollout
+        elif c["name"] == "secant physics" and last is not None:
+            config = PhysicsModelConfig.from_dict({**last["model_config"], "n_rules": 1})
+            secant = PhysicsFuzzyModel(config, dtype=last["state_dict"]["anfis.consequent"].dtype)
+            models[c["name"]] = secant.eval().rollout
+        elif c["name"] in ("ARX", "MLP"):
+            payload = load_checkpoint(run / "checkpoints" / f"baseline_{c['name'].lower()}.pt",
+                                      fingerprint=fingerprint)["model"]
+            cls = {"ARXModel": ARXModel, "MLPModel": MLPModel}[payload["model_class"]]
+            models[c["name"]] = cls.from_payload(payload).eval().rollout
+    return models
+
+
+@torch.no_grad()
+def predict(rollout, grid: dict, params: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+    """Roll out every (maneuver, vector) row in one batch: -> (maneuver, vector, time, state)."""
+    M, W, T1, n_x = grid["states"].shape
+    x0 = grid["states"][:, :, 0].reshape(M * W, n_x).to(dtype)
+    u = grid["controls"].reshape(M * W, T1 - 1, -1).to(dtype)
+    p = params.repeat(M, 1).to(dtype)  # rows maneuver-major
+    return rollout(x0, u, p).reshape(M, W, T1, n_x)
+
+
+# ------------------------------------------------------------------------------------------------ checking
+def _finite_or_none(v):
+    """JSON has no infinity: summary.json writes a non-finite ε (a diverged rollout) as null."""
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+class Checker:
+    def __init__(self, rtol: float) -> None:
+        self.rtol, self.rows, self.bad, self.worst = rtol, [], 0, 0.0
+
+    def close(self, a, b) -> bool:
+        if isinstance(a, list) or isinstance(b, list):
+            return (isinstance(a, list) and isinstance(b, list) and len(a) == len(b)
+                    and all(self.close(x, y) for x, y in zip(a, b)))
+        a, b = _finite_or_none(a), _finite_or_none(b)
+        if a is None or b is None:
+            return a is None and b is None
+        if abs(a - b) > ATOL:
+            self.worst = max(self.worst, abs(a - b) / max(abs(a), abs(b)))
+        return abs(a - b) <= self.rtol * max(abs(a), abs(b)) + ATOL
+
+    def check(self, what: str, recomputed, claimed) -> None:
+        ok = self.close(recomputed, claimed)
+        self.bad += not ok
+        def show(v) -> str:
+            if isinstance(v, list):
+                finite = [_finite_or_none(x) for x in v]
+                return (f"{max(finite):.6g} (max of {len(v)})" if None not in finite
+                        else f"non-finite (of {len(v)})")
+            return "–" if _finite_or_none(v) is None else f"{v:.10g}"
+
+        self.rows.append(f"{'ok ' if ok else 'BAD'}  {what:<44s} recomputed {show(recomputed):<26s} "
+                         f"claimed {show(claimed)}")
+
+    def same(self, what: str, recomputed, claimed) -> None:
+        ok = recomputed == claimed
+        self.bad += not ok
+        self.rows.append(f"{'ok ' if ok else 'BAD'}  {what:<44s} recomputed {recomputed!s:<26s} claimed {claimed}")
+
+
+def main(argv=None) -> int:
+    """Exit 0: every claim reproduces; 1: some claim does not; 2: the folder is not a readable run."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path, help="the run folder (summary.json, run.json, train.pt, ...)")
+    ap.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-6 for a float64 run, "
+                                                              "1e-5 for a float32 one)")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        chk = check(args.run, args.rtol)
+    except (OSError, ValueError, KeyError) as exc:  # a missing, foreign or stale file: one line, no traceback
+        print(f"check_run: error: {args.run}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    print("\n".join(chk.rows))
+    print(f"{len(chk.rows) - chk.bad} of {len(chk.rows)} claims reproduce (largest relative difference "
+          f"{chk.worst:.2g})" + (f"; {chk.bad} MISMATCH" if chk.bad else ""))
+    return 1 if chk.bad else 0
+
+
+def check(run: Path, rtol: float | None) -> Checker:
+    """Every claim of the run in ``run`` recomputed (see the module docstring); the checker holds the table."""
+    from neurofuzzy.data.maneuver_set import load_maneuver_set
+
+    summary = json.loads((run / "summary.json").read_text())
+    record = json.loads((run / "run.json").read_text())
+    dt, tube, eps_star = float(summary["dt"]), summary["tube"], float(summary["epsilon_star"])
+    dtype = getattr(torch, record["config"]["tms"].get("dtype", "float32"))
+    chk = Checker(RTOL[str(dtype).replace("torch.", "")] if rtol is None else rtol)
+    models = load_models(run, summary, record["fingerprint"])
+    eps = {name: {} for name in models}
+    eps["nominal ODE"] = {}
+    for split in SPLITS:
+        ms = load_maneuver_set(run / f"{split}.pt")
+        grid = model_grid(ms, dt)
+        ok, nom = ms.status == 0, int(ms.nominal_index)
+        eps_add = tube_eps_add(grid["states"], ok, nom, tube)
+        chk.check(f"{split}: D_add ({ms.n_maneuvers} maneuvers × 12)", eps_add.flatten().tolist(),
+                  torch.tensor(summary["splits"][split]["eps_add"], dtype=torch.float64).flatten().tolist())
+        true = grid["states"]  # float64, whatever the models' dtype
+        for name, rollout in models.items():
+            eps[name][split] = epsilon_levels(predict(rollout, grid, ms.params, dtype), true, eps_add, ok, ms.roles)
+        nominal = grid["states"][:, nom: nom + 1].expand_as(true)
+        eps["nominal ODE"][split] = epsilon_levels(nominal, true, eps_add, ok, ms.roles)
+        if split == "test":
+            test_grid, test_ms, test_eps_add, test_ok = grid, ms, eps_add, ok
+    for c in summary["candidates"]:
+        for split in SPLITS if c["name"] in eps else ():
+            for key in ("epsilon", "per_maneuver", "vertices", "random", "worst_deviation", "rows"):
+                chk.check(f"{c['name']}: {split} {key}", eps[c["name"]][split][key], c["scores"][split][key])
+    cands = sorted((c for c in summary["candidates"] if c["kind"] == "candidate"),
+                   key=lambda c: (c["rules"], c["parameters"]))
+    for c in cands:
+        adequate = all(eps[c["name"]][s]["epsilon"] <= eps_star for s in SELECTING)
+        chk.same(f"{c['name']}: adequate (ε ≤ ε* = {eps_star:g})", adequate, c["adequate"])
+    selected = next((c["name"] for c in cands if all(eps[c["name"]][s]["epsilon"] <= eps_star
+                                                     for s in SELECTING)), None)
+    chk.same("selected (first adequate)", selected, summary["selected"])
+    ts = run / "predictor.ts"
+    if selected is None:
+        chk.same("no predictor.ts without a selected model", ts.exists(), False)
+    else:
+        with torch.no_grad():
+            m = torch.jit.load(str(ts))
+        ts_dtype = m.fuzzy_nominal.dtype
+        got = epsilon_levels(predict(m.rollout, test_grid, test_ms.params, ts_dtype), test_grid["states"],
+                             test_eps_add, test_ok, test_ms.roles)["epsilon"]
+        claimed = next(c for c in summary["candidates"] if c["name"] == selected)["scores"]["test"]["epsilon"]
+        chk.check("predictor.ts: test ε-level = selected's", got, claimed)
+        chk.check("predictor.ts: its epsilon_level attribute", float(m.epsilon_level), claimed)
+        chk.check("summary final.epsilon_level", summary["final"]["epsilon_level"], claimed)
+    leaked = [name for name in FORBIDDEN if name in sys.modules]
+    chk.same("imports: no scores/selection/model_space", leaked, [])
+    print(f"check_run {run} (rtol {chk.rtol:g}, atol {ATOL:g}, rollouts in {str(dtype).replace('torch.', '')})")
+    return chk
+
+
+if __name__ == "__main__":
+    sys.exit(main())
