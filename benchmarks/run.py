@@ -2,9 +2,16 @@
 
     python benchmarks/run.py [--runs 3] [--threads 1 2] [--config CONFIG.toml]
 
+Without ``--config`` this times what ``neurofuzzy run --out DIR`` runs: the built-in default
+(``neurofuzzy/pipeline/default.toml``, the maneuver-library model of the controlled REMUS 100,
+:func:`neurofuzzy.pipeline.control.run_control`). A config with a ``[library]`` section is timed the same way; any
+other config goes through the single-maneuver pipeline (:func:`neurofuzzy.pipeline.run_pipeline`), as the CLI does.
+
 Each run goes into a fresh temporary folder (nothing is resumed or cached between runs; the inductor cache is not
-used: the pipeline runs eager). Prints per-stage seconds of every run, the median total per thread count, and the
-ratio of each median to the 180 s target and to the first thread count's median (the baseline of this run).
+used: the pipeline runs eager). Prints the total and the per-stage seconds of every run (the stages from the run's
+``summary.json`` "seconds"), then per thread count the median total wall time, the median seconds of each stage,
+and the ratio of the median total to the 180 s target and to the first thread count's median (the baseline of
+this run).
 """
 
 from __future__ import annotations
@@ -15,21 +22,50 @@ import statistics
 import tempfile
 import time
 from dataclasses import replace
+from pathlib import Path
 
 from neurofuzzy.pipeline import RunConfig, run_pipeline
+from neurofuzzy.pipeline.control_config import ControlRunConfig, is_control_config
 
 TARGET_S = 180.0
 
 
-def one_run(cfg: RunConfig) -> dict:
+def _stage_seconds(tmp: str, fallback: dict) -> dict:
+    """The per-stage seconds the run wrote into summary.json ("seconds"), else the result's own."""
+    path = Path(tmp) / "summary.json"
+    if path.is_file():
+        seconds = json.loads(path.read_text()).get("seconds")
+        if seconds:
+            return dict(seconds)
+    return dict(fallback or {})
+
+
+def one_run(cfg) -> dict:
+    control = isinstance(cfg, ControlRunConfig)
     with tempfile.TemporaryDirectory(prefix="nf-bench-") as tmp:
         start = time.perf_counter()
-        result = run_pipeline(cfg, tmp, progress=False, echo=None)
+        if control:
+            from neurofuzzy.pipeline.control import run_control
+
+            result = run_control(cfg, tmp, progress=False, echo=None)
+        else:
+            result = run_pipeline(cfg, tmp, progress=False, echo=None)
         total = time.perf_counter() - start
+        stages = _stage_seconds(tmp, result.seconds)
     sel = result.summary["selected"]
-    return {"total_s": round(total, 2), "stages_s": result.seconds,
-            "selected_rules": None if sel is None else sel["rules"],
-            "trained": sum(c["status"] != "not trained" for c in result.summary["candidates"])}
+    if control:  # the selected candidate's name ("C=1") or None; candidates vs baselines by "kind"
+        rules = None if result.selected is None else result.selected.rules
+        trained = sum(c["kind"] == "candidate" and c["status"] != "not trained" for c in result.summary["candidates"])
+    else:
+        rules = None if sel is None else sel["rules"]
+        trained = sum(c["status"] != "not trained" for c in result.summary["candidates"])
+    return {"total_s": round(total, 2), "stages_s": stages, "selected_rules": rules, "trained": trained}
+
+
+def with_threads(base, threads: int):
+    if isinstance(base, ControlRunConfig):
+        return replace(base, tms=replace(base.tms, threads=threads))
+    return replace(base, experiment=replace(base.experiment, tms=replace(base.tms, threads=threads)))
 
 
 def main(argv=None) -> int:
@@ -38,10 +74,14 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
     ap.add_argument("--config", default=None, help="run config (default: the built-in one)")
     args = ap.parse_args(argv)
-    base = RunConfig.from_toml(args.config)
-    medians = {}
+    control = is_control_config(args.config)
+    base = ControlRunConfig.from_toml(args.config) if control else RunConfig.from_toml(args.config)
+    what = "built-in default" if args.config is None else args.config
+    print(f"timing `neurofuzzy run` on the {what} ({'maneuver library' if control else 'single maneuver'})",
+          flush=True)
+    medians, stage_medians = {}, {}
     for threads in args.threads:
-        cfg = replace(base, experiment=replace(base.experiment, tms=replace(base.tms, threads=threads)))
+        cfg = with_threads(base, threads)
         runs = []
         for i in range(args.runs):
             r = one_run(cfg)
@@ -49,10 +89,14 @@ def main(argv=None) -> int:
             print(f"threads={threads} run {i + 1}: {r['total_s']:.1f} s  stages {r['stages_s']}  "
                   f"selected C={r['selected_rules']} ({r['trained']} candidates trained)", flush=True)
         medians[threads] = statistics.median(r["total_s"] for r in runs)
+        stages = list(dict.fromkeys(s for r in runs for s in r["stages_s"]))
+        stage_medians[threads] = {s: round(statistics.median(r["stages_s"].get(s, 0.0) for r in runs), 2)
+                                  for s in stages}
     first = medians[args.threads[0]]
-    report = {str(k): {"median_s": v, "vs_target": round(v / TARGET_S, 3), "vs_baseline": round(v / first, 3)}
+    report = {str(k): {"median_s": v, "stages_median_s": stage_medians[k], "vs_target": round(v / TARGET_S, 3),
+                       "vs_baseline": round(v / first, 3)}
               for k, v in medians.items()}
-    print(json.dumps({"target_s": TARGET_S, "baseline_threads": args.threads[0], "runs": args.runs,
+    print(json.dumps({"config": what, "target_s": TARGET_S, "baseline_threads": args.threads[0], "runs": args.runs,
                       "medians": report}, indent=1))
     return 0
 

@@ -9,7 +9,8 @@ Independent of the code that made the claims: this script reads the split files 
 1. each split on the model grid: states every Δτ, the stored actuator means averaged over each Δτ;
 2. each maneuver's D_add by the config's [tube] rule, ε_add,i = max((k·d_i)², floor) with
    d_i = max over the maneuver's ok vectors and model-grid times of |x_i − x_i,nominal| (or tolerances_i²),
-   against ``summary.json``'s ``splits.<name>.eps_add``;
+   against ``summary.json``'s ``splits.<name>.eps_add`` (the held-out vectors fly the training maneuvers and use
+   the training split's D_add: the whole inclusion, vertices included);
 3. each candidate's (and baseline's) ε-level on each split, s = max over ok rows and times of
    (x̂ − x)ᵀ D_add⁻¹ (x̂ − x), x̂ rolled out from the true x(0) under the true controls and the row's p, with its
    value per maneuver, on the vertices and on the random draws, against ``summary.json``'s ``candidates``;
@@ -200,11 +201,15 @@ def check(run: Path, rtol: float | None) -> Checker:
     models = load_models(run, summary, record["fingerprint"])
     eps = {name: {} for name in models}
     eps["nominal ODE"] = {}
+    train_eps_add = None
     for split in SPLITS:
         ms = load_maneuver_set(run / f"{split}.pt")
         grid = model_grid(ms, dt)
         ok, nom = ms.status == 0, int(ms.nominal_index)
-        eps_add = tube_eps_add(grid["states"], ok, nom, tube)
+        # the held-out vectors fly the training maneuvers: their tube is the training inclusion's (S_p, vertices in)
+        eps_add = train_eps_add if split == "holdout_vectors" else tube_eps_add(grid["states"], ok, nom, tube)
+        if split == "train":
+            train_eps_add = eps_add
         chk.check(f"{split}: D_add ({ms.n_maneuvers} maneuvers × 12)", eps_add.flatten().tolist(),
                   torch.tensor(summary["splits"][split]["eps_add"], dtype=torch.float64).flatten().tolist())
         true = grid["states"]  # float64, whatever the models' dtype

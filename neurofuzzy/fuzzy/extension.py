@@ -31,11 +31,13 @@ _MOVES = 3  # compass moves per step size of the pattern search
 
 
 def _call(f: Callable[[torch.Tensor], torch.Tensor], points: torch.Tensor, n_params: int) -> torch.Tensor:
-    y = f(points)
-    if not isinstance(y, torch.Tensor) or y.ndim < 1 or y.shape[0] != points.shape[0]:
+    """f at ``points``, each distinct point evaluated once (an α = 1 box is one point; clipped trials repeat)."""
+    unique, inverse = torch.unique(points, dim=0, return_inverse=True)
+    y = f(unique)
+    if not isinstance(y, torch.Tensor) or y.ndim < 1 or y.shape[0] != unique.shape[0]:
         raise ValueError(f"f must map (batch, {n_params}) parameter vectors to a (batch, ...) tensor, got "
                          f"{type(y).__name__} {tuple(getattr(y, 'shape', ()))}")
-    return y
+    return y[inverse]
 
 
 def _boxes(fv: FuzzyVector, alphas: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

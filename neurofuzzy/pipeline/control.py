@@ -21,6 +21,7 @@ Stages (each writes into the output folder and is marked in ``run.json``; ``resu
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 import os
@@ -39,7 +40,7 @@ from neurofuzzy.tms.scores import Split, tube_rule
 from neurofuzzy.tms.selection import SPLITS, CandidateResult
 from neurofuzzy.utils import atomic_write_bytes
 
-__all__ = ["run_control", "ControlRunResult", "CONTROL_FILES", "make_split", "split_parameters"]
+__all__ = ["run_control", "ControlRunResult", "CONTROL_FILES", "make_split", "make_splits", "split_parameters"]
 
 CONTROL_FILES = {"train": "train.pt", "holdout_vectors": "holdout_vectors.pt", "validation": "validation.pt",
                  "test": "test.pt", "summary": "summary.json", "report": "report.md", "table": "tms_table.md",
@@ -131,7 +132,32 @@ def make_split(name: str, ms: ManeuverSet, cfg: ControlRunConfig) -> Split:
                  ok=ms.ok.reshape(-1).clone(), nominal_index=int(ms.nominal_index))
 
 
+def make_splits(sets: dict[str, ManeuverSet], cfg: ControlRunConfig) -> dict[str, Split]:
+    """Every split on the model grid. The held-out vectors fly the training maneuvers: they are judged in the
+    training inclusion's tube (D_add of all of S_p, the vertices included), not in the narrower spread of their own
+    few random draws."""
+    splits = {name: make_split(name, ms, cfg) for name, ms in sets.items()}
+    if "holdout_vectors" in splits and "train" in splits:
+        splits["holdout_vectors"] = dataclasses.replace(splits["holdout_vectors"], eps_add=splits["train"].eps_add)
+    return splits
+
+
 # ----------------------------------------------------------------------------------------------------- run
+@torch.no_grad()
+def selected_infosets(cfg: ControlRunConfig, split: Split, space) -> dict | None:
+    """The selected model's information sets against the inclusion's on the test maneuvers, every second
+    (:func:`neurofuzzy.tms.infoset_agreement.infoset_agreement`), or None."""
+    from neurofuzzy.tms.infoset_agreement import infoset_agreement
+
+    model = space.selected_model
+    if model is None:
+        return None
+    d, dtype = split.data, model.z_mean.dtype
+    pred = model.rollout(d.states[:, 0].to(dtype), d.controls.to(dtype), d.params.to(dtype)).to(d.states.dtype)
+    every = max(1, int(round(1.0 / cfg.tms.dt)))
+    return infoset_agreement(split, pred, every_steps=every, epsilon_star=cfg.tms.epsilon_star).to_json()
+
+
 def run_control(cfg: ControlRunConfig, out_dir: str | os.PathLike, *, resume: bool = False, progress: bool = True,
                 echo: Callable[[str], None] | None = print) -> ControlRunResult:
     """Run every stage into ``out_dir`` (see the module docstring)."""
@@ -162,7 +188,7 @@ def _stages(cfg, out, record, seconds, progress, echo) -> ControlRunResult:
         return value
 
     sets = timed("simulate", _simulate_splits, cfg, out, record, progress, echo)
-    splits = {name: make_split(name, ms, cfg) for name, ms in sets.items()}
+    splits = make_splits(sets, cfg)
     space = timed("tms", run_model_space, cfg, sets["train"], splits, out / CONTROL_FILES["checkpoints"],
                   out / CONTROL_FILES["tensorboard"], echo)
     record.mark("tms", selected=None if space.selected is None else space.selected.name)
@@ -171,6 +197,11 @@ def _stages(cfg, out, record, seconds, progress, echo) -> ControlRunResult:
     else:
         space.proximity = timed("proximity", selected_proximity, cfg, sets["test"], splits["test"], space)
         record.mark("proximity", result=space.proximity)
+    if record.done("infosets"):
+        space.infosets = timed("infosets", lambda: record.stages["infosets"].get("result"))
+    else:
+        space.infosets = timed("infosets", selected_infosets, cfg, splits["test"], space)
+        record.mark("infosets", result=space.infosets)
     if record.done("export"):  # resumed: the files are written; the report needs only the eager predictor
         exported = timed("export", control_export.eager_predictor, cfg, sets["train"], splits["train"], space)
     else:

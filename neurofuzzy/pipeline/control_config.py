@@ -8,9 +8,11 @@ A run config with a ``[library]`` section (the built-in default has one) is read
     [library]     train = { zigzag = 2, ... }, validation = { ... }, test = { ... }, seeds = [0, 1, 2]
                   holdout_vectors = 16, vector_seed = 7, store_every = 0.1, chunk = 8
     [tube]        spread_factor = 1.5, floor = 1e-4    |  tolerances = { x = 1.0, ... } (physical units, all 12)
-    [tms]         rules = [1, 2, 4], epsilon_star = 0.25, dt = 0.1, substeps = 2, premise_states = ["u", "theta"]
+    [tms]         rules = [1, 2, 4], epsilon_star = 0.25, dt = 0.1, substeps = 1, knots = 1,
+                  premise_states = ["u", "theta"]
                   ridge = 1e-6, max_samples = 40000, rule_init = "kmeans", baselines = ["arx", "mlp"],
-                  polish_epochs = 30, polish_lam = 10.0, dtype = "float32", threads = 1
+                  polish_epochs = 30, polish_lam = 10.0, proximity_points = 2, proximity_refine = 1,
+                  dtype = "float32", threads = 1
     [report]      states = ["z", "theta", "psi", "u"], alphas = [0.0, 0.5, 1.0]
 
 Every section is a frozen dataclass that checks itself; a bad key, type or range raises ``ValueError`` naming it.
@@ -115,7 +117,8 @@ class ControlTMSConfig:
     rules: tuple[int, ...] = (1, 2, 4)
     epsilon_star: float = 0.25
     dt: float = 0.1
-    substeps: int = 2
+    substeps: int = 1
+    knots: int = 1
     premise_states: tuple[str, ...] = ("u", "theta")
     ridge: float = 1e-6
     max_samples: int = 40000
@@ -124,6 +127,8 @@ class ControlTMSConfig:
     mlp_epochs: int = 60
     polish_epochs: int = 30
     polish_lam: float = 10.0
+    proximity_points: int = 2
+    proximity_refine: int = 1
     dtype: str = "float32"
     threads: int = 1
     seed: int = 0
@@ -136,6 +141,7 @@ class ControlTMSConfig:
         real(self.epsilon_star, "tms.epsilon_star", low=0.0, low_open=True)
         real(self.dt, "tms.dt", low=0.0, low_open=True)
         integer(self.substeps, "tms.substeps", low=1)
+        integer(self.knots, "tms.knots", low=1)
         for s in self.premise_states:
             if s not in STATE_NAMES:
                 raise ValueError(f"tms.premise_states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
@@ -149,6 +155,8 @@ class ControlTMSConfig:
         integer(self.mlp_epochs, "tms.mlp_epochs", low=1)
         choice(self.dtype, ("float32", "float64"), "tms.dtype")
         integer(self.polish_epochs, "tms.polish_epochs", low=0)
+        integer(self.proximity_points, "tms.proximity_points", low=2)
+        integer(self.proximity_refine, "tms.proximity_refine", low=0)
         real(self.polish_lam, "tms.polish_lam", low=0.0)
         integer(self.threads, "tms.threads", low=0)
         integer(self.seed, "tms.seed")

@@ -6,8 +6,10 @@ On one test maneuver (the one where the selected model's ε-level is worst), the
 
 x the vehicle simulated at p (the physics, as for the data) and x̂ the model rolled out from the same x(0) under the
 same actuator values; D_add is the maneuver's. Ẽ = r(p̃) is computed by
-:func:`neurofuzzy.tms.proximity.proximity_by_extension`: every α-cut box is searched (its 3^n grid, then a pattern
-search for the sup and the inf), each search stage one batched simulation.
+:func:`neurofuzzy.tms.proximity.proximity_by_extension`: every α-cut box is searched (its grid of
+``tms.proximity_points`` per parameter — 2: the vertices; 3: also the centre and the edge and face midpoints — then
+``tms.proximity_refine`` rounds of a compass search for the sup and the inf), each search stage one batched
+simulation.
 """
 
 from __future__ import annotations
@@ -58,7 +60,8 @@ def selected_proximity(cfg, test_set, test_split, space, alphas=(0.0, 0.25, 0.5,
         calls.append((P.clone(), r.clone()))
         return r
 
-    prox = proximity_by_extension(distance, fuzzy, float(cfg.tms.epsilon_star), tuple(alphas))
+    prox = proximity_by_extension(distance, fuzzy, float(cfg.tms.epsilon_star), tuple(alphas),
+                                  points=cfg.tms.proximity_points, refine=cfg.tms.proximity_refine)
     P_all, r_all = torch.cat([c[0] for c in calls]), torch.cat([c[1] for c in calls])
     lo, hi = (torch.as_tensor(v, dtype=torch.float64) for v in (fuzzy.lower, fuzzy.upper))
     at_vertex = (((P_all - lo).abs() < 1e-12) | ((P_all - hi).abs() < 1e-12)).all(1)

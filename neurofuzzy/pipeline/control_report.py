@@ -83,6 +83,7 @@ def build_summary(cfg, sets: dict, splits: dict, space, exported, seconds: dict)
                                             "random": sel.scores[REPORTING].random},
         "verdict": verdict(space),
         "proximity": getattr(space, "proximity", None),
+        "information_sets": getattr(space, "infosets", None),
         "splits": {name: _split_info(name, sets[name], splits[name]) for name in SPLITS},
         "envelope": cfg.envelope.to_dict(), "tube": cfg.tube.to_dict(), "dt": float(cfg.tms.dt),
         "state_names": list(_STATES), "param_names": list(sets["train"].fuzzy["names"]),
@@ -131,14 +132,35 @@ def report_markdown(summary: dict) -> str:
         lines += ["", "## Fuzzy proximity (eq. 8)", "",
                   f"On test maneuver `{prox['maneuver']}` (the selected model's worst), r(p) = max over time of the "
                   f"tube level of the true state around the prediction for the same p; its α-cuts are the ranges "
-                  f"of r over each α-cut box of p̃ ({prox['evaluations']} simulated vehicles: each box's 3^n grid, "
-                  f"then a pattern search for the min and the max).", "",
+                  f"of r over each α-cut box of p̃ ({prox['evaluations']} simulated vehicles: a grid of each box, its "
+                  f"vertices included, then a compass search for the min and the max).", "",
                   "| α | min r | max r |", "|---|---|---|"]
         lines += [f"| {a:g} | {_fmt(lo)} | {_fmt(hi)} |" for a, lo, hi in
                   zip(prox["alphas"], prox["lower"], prox["upper"])]
         lines += ["", f"Necessity that r ≤ ε*: {prox['necessity']:g}; possibility: {prox['possibility']:g} (1 for both: "
                       f"within ε* on the whole support). Largest r found at the support's vertices: "
                       f"{_fmt(prox['vertex_max'])}.", "", "![μ_Ẽ](proximity.png)"]
+    info = summary.get("information_sets")
+    if info:
+        j1 = [r["median"] for r in info["j1_ratio"]]
+        lo_j1, hi_j1 = min(r["min"] for r in info["j1_ratio"]), max(r["max"] for r in info["j1_ratio"])
+        c_m, c_t = info["containment"], info["inclusion_containment"]
+        lines += ["", "## Information sets (eqs. 4-6)", "",
+                  f"On every test maneuver, every {info['times'][1] - info['times'][0]:g} s, the minimum-trace "
+                  "ellipsoid (eq. 5) of the "
+                  "inclusion's states and of the model's predictions for the same vectors, in units of the "
+                  "maneuver's D_add:", "",
+                  f"- J1 (eq. 6) of the model's information set ÷ the inclusion's: median over maneuvers "
+                  f"{_fmt(sorted(j1)[len(j1) // 2])}, range over all times {_fmt(lo_j1)}–{_fmt(hi_j1)} (1: the same "
+                  f"size; a model that shrinks the spread of the vehicle shows < 1);",
+                  f"- the inclusion's E_τ measured against the tube around the model's nominal prediction: level "
+                  f"{_fmt(min(c_m))}–{_fmt(max(c_m))} (E_τ ⊂ E(x̂(τ; p0), c·D_add)); against the true nominal "
+                  f"trajectory {_fmt(min(c_t))}–{_fmt(max(c_t))}. Levels above ε* = {summary['epsilon_star']:g} "
+                  "are the inclusion's own spread: the tube around p0's trajectory cannot hold it at that scale, "
+                  "which is why eq. 7 is applied around the prediction for each p.",
+                  f"- share of clouds whose ellipsoid the padding points touched: {_fmt(info['padded'])} (a few "
+                  "vectors span a flat cloud in 12-D; points at 1e-3 of a tube half-width around its centre keep "
+                  "the ellipsoid finite, and a ratio test with a known answer shows they do not bias J1)."]
     lines += ["", "![ε-level against complexity](tms_complexity.png)", "",
               "![A test maneuver: the inclusion and the model](fuzzy_trajectories.png)", "",
               "In the trajectory figure the grey lines are the simulated vehicle at the nominal, the vertices and the "

@@ -1,5 +1,12 @@
 """Target model space (TMS): tube-constrained dynamic fuzzy models and the complexity principle (eqs. 2, 7, 8).
 
+The model of the controlled vehicle (the maneuver-library run): :class:`PhysicsFuzzyModel` (nominal physics, the
+fuzzy parameters' secants, TSK gains), identified by :func:`fit_physics_model`, trained under eq. 7's
+:func:`tube_excess`, beside :func:`fit_arx` / :func:`fit_mlp` baselines; it is judged by the modules
+:mod:`neurofuzzy.tms.scores` and :mod:`neurofuzzy.tms.selection` (kept out of this namespace, so that
+``experiments/check_run.py`` can recompute their claims without importing them) and its information sets compared
+by :mod:`neurofuzzy.tms.infoset_agreement`. The single-maneuver pipeline:
+
 ``run_scheduler(train_data, holdout_data, tube, config)`` trains candidates of increasing complexity and selects
 the simplest whose held-out ε-level is ≤ ε*; ``write_report`` writes its table and figure. Each candidate's one-step
 map is a :class:`neurofuzzy.anfis.ANFIS` (``model.anfis``). ``ExperimentConfig`` / ``build_problem`` /
@@ -19,10 +26,15 @@ from neurofuzzy.tms.resample import model_times, resample, resample_controls, re
 from neurofuzzy.tms.scheduler import SchedulerResult, run_scheduler
 from neurofuzzy.tms.space import Candidate, ModelSpace
 from neurofuzzy.tms.trainer import Problem, evaluate, load_result, nominal_tube_level, prepare, train_candidate
+from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, PhysicsModelConfig
+from neurofuzzy.tms.physics_fit import fit_physics_model
+from neurofuzzy.tms.tube_penalty import tube_excess
+from neurofuzzy.tms.baselines import fit_arx, fit_mlp
 from neurofuzzy.tms.experiment import (ExperimentConfig, HoldoutConfig, TubeConfig, build_problem, run_experiment,
                                        tube_from_config)
 
 __all__ = [
+    "PhysicsFuzzyModel", "PhysicsModelConfig", "fit_physics_model", "tube_excess", "fit_arx", "fit_mlp",
     "Candidate", "DEFAULT_ALPHAS", "ExperimentConfig", "HoldoutConfig", "TubeConfig", "build_problem",
     "nominal_tube_level", "run_experiment", "tube_from_config", "DEFAULT_RULES", "DynamicModelConfig", "EpsilonLevel", "FuzzyDynamicModel",
     "FuzzyProximity", "ModelSpace", "Problem", "SchedulerResult", "TMSConfig", "TrajectoryData", "TubeSpec",

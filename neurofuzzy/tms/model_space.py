@@ -39,6 +39,7 @@ class ModelSpaceResult:
     models: dict[str, Any] = field(default_factory=dict)  # name -> fitted model (baselines with a model too)
     selected_index: int | None = None
     proximity: dict | None = None  # eq. 8 for the selected model (neurofuzzy.pipeline.control_proximity)
+    infosets: dict | None = None  # its information sets against the inclusion's (InfosetAgreement.to_json())
 
     @property
     def selected(self) -> CandidateResult | None:
@@ -86,7 +87,8 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
     fp = cfg.fingerprint()
     fz = train_set.fuzzy
     base = dict(vehicle=train_set.vehicle, names=fz["names"], lower=fz["lower"], nominal=fz["nominal"],
-                upper=fz["upper"], dt=tms.dt, substeps=tms.substeps, premise_states=tms.premise_states)
+                upper=fz["upper"], dt=tms.dt, substeps=tms.substeps, premise_states=tms.premise_states,
+                knots=tms.knots)
     ckdir = None if checkpoint_dir is None else Path(checkpoint_dir)
     if ckdir is not None:
         ckdir.mkdir(parents=True, exist_ok=True)

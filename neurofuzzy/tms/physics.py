@@ -72,9 +72,11 @@ def _blocks(i_a: torch.Tensor, i_b: torch.Tensor, i_c: torch.Tensor) -> Tuple[to
     return i_c / det, -i_b / det, i_a / det
 
 
-def _linear_in_forces(P: torch.Tensor, n: int, up_w: torch.Tensor, down_w: torch.Tensor) -> List[bool]:
-    """Whether the forces are linear in each parameter (equal secant slopes on both sides, to 1e-9 relative, at 64
-    random states and actuator values of a typical range): then one force point serves both sides."""
+def _linear_in_forces(P: torch.Tensor, ends: List[Tuple[int, int]], up_w: torch.Tensor,
+                      down_w: torch.Tensor) -> List[bool]:
+    """Whether the forces are linear in each parameter (equal slopes to its two ends, to 1e-9 relative, at 64
+    random states and actuator values of a typical range): then one force point serves the whole support.
+    ``ends[i]`` are the columns of P at p0 with p_i at its upper and at its lower end; column 0 is p0."""
     g = torch.Generator().manual_seed(0)
     k = 64
     span = torch.tensor([0, 0, 0, 0.5, 0.5, 3.1, 1.0, 0.3, 0.3, 0.5, 0.5, 0.5], dtype=torch.float64)
@@ -84,10 +86,13 @@ def _linear_in_forces(P: torch.Tensor, n: int, up_w: torch.Tensor, down_w: torch
                                                                                    dtype=torch.float64)
     a[2] = 300.0 + 1200.0 * torch.rand(k, generator=g, dtype=torch.float64)
     fn = _Forces(torch.float64)
-    F = [fn(x, a, P[:, j:j + 1].expand(P.shape[0], k))[6:] for j in range(P.shape[1])]  # each (6, k)
-    out = []
-    for i in range(n):
-        s_up, s_down = (F[1 + i] - F[0]) / up_w[i], (F[0] - F[1 + n + i]) / down_w[i]
+
+    def forces(j: int) -> torch.Tensor:
+        return fn(x, a, P[:, j:j + 1].expand(P.shape[0], k))[6:]  # (6, k)
+
+    f0, out = forces(0), []
+    for i, (up, down) in enumerate(ends):
+        s_up, s_down = (forces(up) - f0) / up_w[i], (f0 - forces(down)) / down_w[i]
         scale = s_up.abs().max().clamp_min(1e-300)
         out.append(bool(((s_up - s_down).abs().max() <= 1e-9 * scale).item()))
     return out
@@ -100,49 +105,73 @@ class SecantPhysics(nn.Module):
     n_points: Final[int]
 
     def __init__(self, vehicle: Any, names: Sequence[str], lower: Sequence[float], nominal: Sequence[float],
-                 upper: Sequence[float], *, dtype: torch.dtype = torch.float64) -> None:
+                 upper: Sequence[float], *, dtype: torch.dtype = torch.float64, knots: int = 1) -> None:
         super().__init__()
         from neurofuzzy.dynamics.params import VehicleParams, pack
 
         lo, nom, hi = (torch.as_tensor([float(v) for v in s], dtype=torch.float64) for s in (lower, nominal, upper))
-        n = len(names)
+        n, K = len(names), int(knots)
         if not (lo.shape == nom.shape == hi.shape == (n,)):
             raise ValueError(f"lower, nominal and upper need {n} entries each (one per parameter {list(names)})")
         if bool((lo > nom).any()) or bool((nom > hi).any()):
             raise ValueError("every fuzzy parameter needs lower <= nominal <= upper")
+        if K < 1:
+            raise ValueError(f"knots must be >= 1 per side of each support, got {knots}")
         self.names = [str(s) for s in names]
-        self.n_params = n
-        pts = nom.repeat(1 + 2 * n, 1)  # (points, param): p0, then the upper ends, then the lower ends
+        self.n_params, self.knots = n, K
+        up_w, down_w = (hi - nom).clamp_min(1e-300), (nom - lo).clamp_min(1e-300)
+        # every knot p0 + (k/K)(p'' − p0) e_i and p0 − (k/K)(p0 − p') e_i, k = 1..K; point 0 is p0
+        pts = [nom.clone()]
+        where: dict[tuple[int, int], int] = {}
         for i in range(n):
-            pts[1 + i, i], pts[1 + n + i, i] = hi[i], lo[i]
+            for k in range(-K, K + 1):
+                if k:
+                    v = nom.clone()
+                    v[i] = nom[i] + (k / K) * (up_w[i] if k > 0 else down_w[i])
+                    where[(i, k)] = len(pts)
+                    pts.append(v)
+        pts = torch.stack(pts)  # (points, param)
         vehicles = vehicle.with_overrides(**{name: pts[:, i] for i, name in enumerate(self.names)}) if n else vehicle
-        vp = pack(vehicles, 1 + 2 * n, torch.float64)
+        vp = pack(vehicles, pts.shape[0], torch.float64)
         M11, M15, M55 = _blocks(vp.i_uu, vp.i_uq, vp.i_qq)
         M22, M24, M44 = _blocks(vp.i_vv, vp.i_vp, vp.i_pp)
-        mass = torch.stack([M11, M15, M55, M22, M24, M44, 1.0 / vp.i_ww, 1.0 / vp.i_rr], 0)  # (8, 1 + 2 n)
+        mass = torch.stack([M11, M15, M55, M22, M24, M44, 1.0 / vp.i_ww, 1.0 / vp.i_rr], 0)  # (8, points)
         fields = VehicleParams._fields
         P = torch.stack([torch.full_like(vp.i_uu, _IDENTITY[f]) if f in _IDENTITY else getattr(vp, f)
-                         for f in fields], 0)  # (fields, 1 + 2 n)
-        up_w, down_w = (hi - nom).clamp_min(1e-300), (nom - lo).clamp_min(1e-300)
-        linear = _linear_in_forces(P, n, up_w, down_w)
-        self.linear = [bool(v) for v in linear]
-        # force points: p0, every upper end, and the lower end of each parameter the forces are not linear in
-        keep = [0] + [1 + i for i in range(n)] + [1 + n + i for i in range(n) if not linear[i]]
-        down = [1 + n + i for i in range(n)]
-        down_index = [keep.index(d) if d in keep else keep.index(1 + i) for i, d in enumerate(down)]
+                         for f in fields], 0)  # (fields, points)
+        self.linear = _linear_in_forces(P, [(where[(i, K)], where[(i, -K)]) for i in range(n)], up_w, down_w)
+        # force points: p0, the upper end of a parameter the forces are linear in, every knot of the others; the
+        # knot table T[i, m] (m = 0..2K for δ = m/K − 1) is coeff[i, m] · (F[index[i, m]] − F(p0))
+        keep = [0]
+        index = torch.zeros(n, 2 * K + 1, dtype=torch.long)
+        coeff = torch.zeros(n, 2 * K + 1, dtype=torch.float64)
+        for i in range(n):
+            if self.linear[i]:
+                keep.append(where[(i, K)])
+            for k in range(-K, K + 1):
+                if not k:
+                    continue
+                if self.linear[i]:
+                    index[i, K + k] = len(keep) - 1
+                    coeff[i, K + k] = (k / K) * float((up_w[i] if k > 0 else down_w[i]) / up_w[i])
+                else:
+                    keep.append(where[(i, k)])
+                    index[i, K + k], coeff[i, K + k] = len(keep) - 1, 1.0
         self.n_points = len(keep)
+        mass_index = torch.tensor([[0 if not k else where[(i, k)] for k in range(-K, K + 1)] for i in range(n)],
+                                  dtype=torch.long).reshape(n, 2 * K + 1)
         self.register_buffer("force_params", P[:, keep].to(dtype))
-        self.register_buffer("mass_points", mass.to(dtype))
+        self.register_buffer("knot_index", index)
+        self.register_buffer("knot_coeff", coeff.to(dtype))
+        self.register_buffer("mass_table", (mass[:, mass_index] - mass[:, :1, None]).to(dtype))  # (8, param, 2K+1)
+        self.register_buffer("mass_nominal", mass[:, 0].to(dtype))
         self.register_buffer("p_nominal", nom.to(dtype))
         self.register_buffer("p_up", up_w.to(dtype))
         self.register_buffer("p_down", down_w.to(dtype))
-        self.register_buffer("up_index", torch.arange(1, n + 1, dtype=torch.long))
-        self.register_buffer("down_index", torch.tensor(down_index, dtype=torch.long))
-        self.register_buffer("is_linear", torch.tensor(self.linear, dtype=torch.bool))
         self.force_fn = _Forces(dtype)
 
     def extra_repr(self) -> str:
-        return f"params={self.names}, linear={self.linear}, points={self.n_points}"
+        return f"params={self.names}, linear={self.linear}, knots={self.knots}, points={self.n_points}"
 
     def prepare_script(self) -> None:
         """Replace the Python right-hand side by its trace, so that ``torch.jit.script`` can compile the model."""
@@ -174,26 +203,38 @@ class SecantPhysics(nn.Module):
         P = self.force_params[:, :1].expand(self.force_params.shape[0], b)
         return self.force_fn(x.t(), u.t(), P).t()
 
+    def _knot_weights(self, p: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """The knot segment j (param, batch) of each δ_i and the weight of its right end (param, batch)."""
+        K = self.knot_index.shape[1] // 2
+        pos = (self.deviation(p).clamp(-1.0, 1.0) + 1.0).t() * K  # (param, batch) in [0, 2K]
+        j = pos.floor().clamp(0, 2 * K - 1)
+        return j.long(), pos - j
+
     def secants(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
-        """(η̇ and F at p0: (batch, 12), the scaled force secants δ_i ΔF_i: (batch, param, 6))."""
+        """(η̇ and F at p0: (batch, 12), each parameter's force deviation ΔF_i(δ_i), piecewise linear between the
+        knots: (batch, param, 6))."""
         F = self.forces(x, u)  # (points, batch, 12)
         f0 = F[0]
-        base = f0[:, 6:].unsqueeze(0)  # (1, batch, 6)
-        slope_up = (F.index_select(0, self.up_index)[:, :, 6:] - base) / self.p_up[:, None, None]  # (param, batch, 6)
-        lower = F.index_select(0, self.down_index)[:, :, 6:]
-        slope_down = torch.where(self.is_linear[:, None, None], slope_up,
-                                 (base - lower) / self.p_down[:, None, None])
-        d = (p - self.p_nominal).t().unsqueeze(2)  # (param, batch, 1): p − p0
-        return f0, torch.where(d >= 0, d * slope_up, d * slope_down).permute(1, 0, 2)
+        n, m = self.knot_index.shape
+        b = x.shape[0]
+        table = F.index_select(0, self.knot_index.reshape(-1))[:, :, 6:] - f0[:, 6:].unsqueeze(0)
+        table = table.reshape(n, m, b, 6) * self.knot_coeff[:, :, None, None]  # (param, 2K+1, batch, 6)
+        j, w = self._knot_weights(p)
+        left = table.gather(1, j[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)  # (param, batch, 6)
+        right = table.gather(1, (j + 1)[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
+        dev = left + w.unsqueeze(2) * (right - left)
+        return f0, dev.permute(1, 0, 2)
 
     def mass(self, p: torch.Tensor) -> torch.Tensor:
-        """M̃(p) as [M11, M15, M55, M22, M24, M44, M33, M66]: p (batch, param) -> (8, batch)."""
-        n = self.n_params
-        m0 = self.mass_points[:, :1]  # (8, 1)
-        up = self.mass_points[:, 1:1 + n] - m0  # (8, param)
-        down = m0 - self.mass_points[:, 1 + n:]
-        d = self.deviation(p).t().unsqueeze(0)  # (1, param, batch)
-        return m0 + torch.where(d >= 0, d * up.unsqueeze(2), d * down.unsqueeze(2)).sum(1)
+        """M̃(p) as [M11, M15, M55, M22, M24, M44, M33, M66], piecewise linear between the knots of each
+        parameter: p (batch, param) -> (8, batch)."""
+        j, w = self._knot_weights(p)  # (param, batch)
+        n, m = self.knot_index.shape
+        b = p.shape[0]
+        t = self.mass_table.unsqueeze(3).expand(8, n, m, b)  # (8, param, 2K+1, batch)
+        left = t.gather(2, j[None, :, None, :].expand(8, n, 1, b)).squeeze(2)  # (8, param, batch)
+        right = t.gather(2, (j + 1)[None, :, None, :].expand(8, n, 1, b)).squeeze(2)
+        return self.mass_nominal[:, None] + (left + w.unsqueeze(0) * (right - left)).sum(1)
 
     def accelerations(self, force: torch.Tensor, mass: torch.Tensor) -> torch.Tensor:
         """ν̇ = M̃⁻¹ F: force (batch, 6), mass (8, batch) -> (batch, 6)."""

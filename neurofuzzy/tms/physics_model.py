@@ -55,6 +55,7 @@ class PhysicsModelConfig:
     substeps: int = 1
     premise_states: Tuple[str, ...] = ("u", "theta")
     mf: str = "gaussmf"
+    knots: int = 1  # per side of each support: 1 = secants through the ends, K = piecewise linear in K pieces
     extra: Dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -67,6 +68,8 @@ class PhysicsModelConfig:
                              f"{len(self.upper)} values")
         if int(self.n_rules) < 1:
             raise ValueError(f"n_rules must be >= 1, got {self.n_rules}")
+        if int(self.knots) < 1:
+            raise ValueError(f"knots must be >= 1 per side of each support, got {self.knots}")
         if not float(self.dt) > 0 or int(self.substeps) < 1:
             raise ValueError(f"dt must be > 0 and substeps >= 1, got dt={self.dt}, substeps={self.substeps}")
         bad = [s for s in self.premise_states if s not in STATE_NAMES]
@@ -128,7 +131,7 @@ class PhysicsFuzzyModel(nn.Module):
         self.n_states, self.n_controls, self.n_params = 12, 3, config.n_params
         self.n_rules, self.dt, self.substeps = int(config.n_rules), float(config.dt), int(config.substeps)
         self.physics = SecantPhysics(Vehicle.from_dict(config.vehicle), config.param_names, config.lower,
-                                     config.nominal, config.upper, dtype=dtype)
+                                     config.nominal, config.upper, dtype=dtype, knots=int(config.knots))
         self.register_buffer("premise_index", torch.tensor(config.premise_indices(), dtype=torch.long))
         n_z = len(config.premise_states)
         self.register_buffer("z_mean", torch.zeros(n_z, dtype=dtype))

@@ -4,7 +4,8 @@ Every candidate and every baseline gets one :class:`CandidateResult`: its ε-lev
 on each split
 
 - ``train``: the training maneuvers × all of S_p (every grid point, the support's vertices included);
-- ``holdout_vectors``: the training maneuvers × parameter vectors drawn from the support (not in S_p);
+- ``holdout_vectors``: the training maneuvers × parameter vectors drawn from the support (not in S_p), judged in
+  the training inclusion's tube (D_add of the training split: all of S_p, the vertices included);
 - ``validation``: maneuvers drawn from the envelope with another seed × the support's vertices and random draws;
 - ``test``: maneuvers drawn with a third seed × vertices and random draws: never used to train or to select.
 

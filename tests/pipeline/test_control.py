@@ -20,7 +20,7 @@ import torch
 
 from neurofuzzy.cli import main as cli_main
 from neurofuzzy.data.maneuver_set import load_maneuver_set
-from neurofuzzy.pipeline.control import CONTROL_FILES, make_split, run_control
+from neurofuzzy.pipeline.control import CONTROL_FILES, make_split, make_splits, run_control
 from neurofuzzy.pipeline.control_config import ControlRunConfig, is_control_config
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 from neurofuzzy.tms.scores import score_predictions
@@ -48,7 +48,7 @@ def tiny(tmp_path_factory):
 @pytest.fixture(scope="module")
 def splits(tiny):
     cfg, out, _, _ = tiny
-    return {s: make_split(s, load_maneuver_set(out / CONTROL_FILES[s]), cfg) for s in SPLITS}
+    return make_splits({s: load_maneuver_set(out / CONTROL_FILES[s]) for s in SPLITS}, cfg)
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +139,7 @@ def test_no_adequate_candidate_selects_none_and_exits_1(tiny, tmp_path, capsys):
     cfg = ControlRunConfig.from_toml(variant)
     model = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "checkpoints" / "candidate_C1.pt")["model"])
     assert model.anfis.consequent.dtype == torch.float32
-    _assert_in_reported_tube(model, {s: make_split(s, load_maneuver_set(out / CONTROL_FILES[s]), cfg) for s in SPLITS},
+    _assert_in_reported_tube(model, make_splits({s: load_maneuver_set(out / CONTROL_FILES[s]) for s in SPLITS}, cfg),
                              summary["candidates"][0])
     check = _check_run(out)  # the float32 checkpoint reproduces its claims
     stdout, stderr = check.communicate(timeout=120)

@@ -15,7 +15,10 @@ RUN_CONFIGS = sorted(p for p in EXP.glob("*.toml") if p.name not in ("simulate_r
 
 @pytest.mark.parametrize("path", RUN_CONFIGS, ids=lambda p: p.stem)
 def test_run_configs_are_valid(path):
-    cfg = RunConfig.from_toml(path)
+    from neurofuzzy.pipeline import ControlRunConfig
+    from neurofuzzy.pipeline.control_config import is_control_config
+
+    cfg = (ControlRunConfig if is_control_config(path) else RunConfig).from_toml(path)
     assert cfg.tms.epsilon_star > 0 and cfg.simulation.description
 
 
