@@ -7,7 +7,7 @@ For continuous f, the α-cut of the image f(p̃) is the range of f over the α-c
 :func:`extend` searches each box: first the grid of ``points`` per parameter over it (the box's vertices and, for
 an odd count, its centre and the midpoints of its edges and faces among them, so monotone and multilinear f are
 exact), then ``refine`` rounds of a compass search from the best point for the min and for the max (the best of the
-points moved by ± a step along every coordinate, clipped to the box, replaces it while it improves, up to three
+points moved by ± a step along every coordinate, clipped to the box, replaces it while it improves, up to two
 moves a round; the step starts at half the grid spacing and halves every round), and finally enforces the nesting [f]_α ⊇ [f]_α' (α < α') that the true cuts have (a point of a
 higher cut is a point of every lower one). f is called once per stage with the points of every α together, so a
 costly f (a batched simulation) runs a few large batches. No cut is ever empty. Used for eq. 8's proximity.
@@ -27,7 +27,7 @@ from neurofuzzy.fuzzy.vector import FuzzyVector
 
 __all__ = ["extend"]
 
-_MOVES = 3  # compass moves per step size of the pattern search
+_MOVES = 2  # compass moves per step size of the pattern search
 
 
 def _call(f: Callable[[torch.Tensor], torch.Tensor], points: torch.Tensor, n_params: int) -> torch.Tensor:

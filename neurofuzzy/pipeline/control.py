@@ -153,7 +153,10 @@ def selected_infosets(cfg: ControlRunConfig, split: Split, space) -> dict | None
     if model is None:
         return None
     d, dtype = split.data, model.z_mean.dtype
-    pred = model.rollout(d.states[:, 0].to(dtype), d.controls.to(dtype), d.params.to(dtype)).to(d.states.dtype)
+    pred = space.test_predictions.get(space.selected.name)  # from the scoring; a resumed run rolls out again
+    if pred is None:
+        pred = model.rollout(d.states[:, 0].to(dtype), d.controls.to(dtype), d.params.to(dtype))
+    pred = pred.to(d.states.dtype)
     every = max(1, int(round(1.0 / cfg.tms.dt)))
     return infoset_agreement(split, pred, every_steps=every, epsilon_star=cfg.tms.epsilon_star).to_json()
 

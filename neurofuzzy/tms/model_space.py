@@ -40,6 +40,7 @@ class ModelSpaceResult:
     selected_index: int | None = None
     proximity: dict | None = None  # eq. 8 for the selected model (neurofuzzy.pipeline.control_proximity)
     infosets: dict | None = None  # its information sets against the inclusion's (InfosetAgreement.to_json())
+    test_predictions: dict[str, torch.Tensor] = field(default_factory=dict)  # candidates fitted in this process
 
     @property
     def selected(self) -> CandidateResult | None:
@@ -140,7 +141,10 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
             else:
                 message += ("; eq. 7 penalty inactive (every training state lies in the ε* tube around its "
                             "prediction): no polish")
-            scores.update({s: score_model(model.rollout, splits[s], dtype=dtype) for s in SPLITS if s != "train"})
+            kept: list = []
+            scores.update({s: score_model(model.rollout, splits[s], dtype=dtype, keep=kept if s == "test" else None)
+                           for s in SPLITS if s != "train"})
+            out.test_predictions[f"C={c}"] = kept[0]
             ok = is_adequate(scores, eps_star)
             return CandidateResult(name=f"C={c}", kind="candidate", rules=c, parameters=model.num_parameters(),
                                    scores=scores, adequate=ok, status="adequate" if ok else "inadequate",

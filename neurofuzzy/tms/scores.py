@@ -125,11 +125,14 @@ def score_predictions(pred: torch.Tensor, split: Split) -> SplitScore:
 
 @torch.no_grad()
 def score_model(rollout: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor], split: Split, *,
-                chunk: int = 4096, dtype: torch.dtype | None = None) -> SplitScore:
+                chunk: int = 4096, dtype: torch.dtype | None = None, keep: list | None = None) -> SplitScore:
     """Roll ``rollout(x0, u, p)`` out from every row's true x(0) under its true controls and score it; the rollout's
     inputs in ``dtype`` (default the split's), its predictions judged against the split's own trajectories."""
     d = split.data
     dtype = dtype or d.states.dtype
     parts = [rollout(d.states[a:a + chunk, 0].to(dtype), d.controls[a:a + chunk].to(dtype),
                      d.params[a:a + chunk].to(dtype)) for a in range(0, d.n_batch, chunk)]
-    return score_predictions(torch.cat(parts, 0), split)
+    pred = torch.cat(parts, 0)
+    if keep is not None:  # the caller wants the predictions too (e.g. for the information sets)
+        keep.append(pred)
+    return score_predictions(pred, split)

@@ -89,8 +89,8 @@ def evaluate(model: FuzzyDynamicModel, data: TrajectoryData, tube: TubeSpec, con
     pred = model.rollout(data.states[:, 0], data.controls, data.params)
     eps = epsilon_level(pred, data.states, tube.eps_add)
     out: dict[str, Any] = {"epsilon": eps.level, "pred": pred,
-                           "violation_share": float((quadratic_form(pred[:, 1:] - tube.axis[1:], 1.0 / tube.eps_add)
-                                                     > 1).double().mean())}
+                           "violation_share": float((quadratic_form(pred[:, 1:] - data.states[:, 1:], 1.0 / tube.eps_add)
+                                                     > config.epsilon_star).double().mean())}
     if full:
         viol = int((eps.per_trajectory > config.epsilon_star).sum())
         prox = fuzzy_proximity(eps.per_trajectory, data.membership, config.epsilon_star)
@@ -139,12 +139,12 @@ class _Run:
 
     def loss(self, model: FuzzyDynamicModel, batch, epoch: int) -> dict[str, torch.Tensor]:
         idx, starts, horizon = batch
-        data, axis = self.problem.train, self.problem.tube.axis
+        data = self.problem.train
         tidx = starts[:, None] + torch.arange(horizon + 1)  # (batch, horizon + 1)
         x = data.states[idx[:, None], tidx]  # (batch, horizon + 1, state)
         u = data.controls[idx[:, None], tidx[:, :-1]]  # (batch, horizon, control)
         pred = model.rollout(x[:, 0], u, data.params[idx])
-        parts = tube_loss(pred, x, axis[tidx], self.problem.inv_d, self.config.lam)
+        parts = tube_loss(pred, x, self.problem.inv_d, self.config.lam, self.config.epsilon_star)
         parts["horizon"] = torch.tensor(float(horizon))
         return parts
 

@@ -70,17 +70,21 @@ def test_fuzzy_proximity_possibility_never_below_necessity_when_high_cuts_are_un
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.floats(-3, 3), st.floats(-3, 3), st.floats(0.1, 4), st.floats(0.1, 4))
-def test_tube_penalty_is_zero_inside_and_positive_outside(e1, e2, d1, d2):
-    axis = torch.zeros(1, 2, 2, dtype=torch.float64)
-    pred = torch.tensor([[[0.0, 0.0], [e1, e2]]], dtype=torch.float64)
+@given(st.floats(-3, 3), st.floats(-3, 3), st.floats(0.1, 4), st.floats(0.1, 4), st.floats(0.05, 2))
+def test_tube_penalty_is_zero_inside_and_positive_outside(e1, e2, d1, d2, eps_star):
+    # eq. 7 around the prediction: the true state x = pred + e is inside the ε* tube iff q(e) <= ε*
+    pred = torch.zeros(1, 2, 2, dtype=torch.float64)
+    true = torch.tensor([[[0.0, 0.0], [e1, e2]]], dtype=torch.float64)
     inv_d = 1 / torch.tensor([d1, d2], dtype=torch.float64)
-    parts = tube_loss(pred, pred.clone(), axis, inv_d, lam=2.0)
+    parts = tube_loss(pred, true, inv_d, lam=2.0, epsilon_star=eps_star)
     q = e1 ** 2 / d1 + e2 ** 2 / d2
-    assert float(parts["fit"]) == 0.0
-    assert float(parts["tube"]) == pytest.approx(max(0.0, q - 1.0))
-    assert float(parts["loss"]) == pytest.approx(2.0 * max(0.0, q - 1.0))
-    assert float(parts["violation_share"]) == (1.0 if q > 1 else 0.0)
+    assert float(parts["fit"]) == pytest.approx(q)
+    assert float(parts["tube"]) == pytest.approx(max(0.0, q / eps_star - 1.0))
+    assert float(parts["loss"]) == pytest.approx(q + 2.0 * max(0.0, q / eps_star - 1.0))
+    if abs(q - eps_star) > 1e-9 * eps_star:  # on the surface itself the two roundings may disagree
+        assert float(parts["violation_share"]) == (1.0 if q > eps_star else 0.0)
+    # a perfect prediction costs nothing, whatever the nominal trajectory is
+    assert float(tube_loss(true, true.clone(), inv_d, lam=2.0, epsilon_star=eps_star)["loss"]) == 0.0
 
 
 def test_resampling_against_hand_values():
