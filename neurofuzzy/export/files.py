@@ -31,9 +31,10 @@ __all__ = ["save_torchscript", "save_program", "load_torchscript", "load_program
 
 
 def _scriptable(module: torch.nn.Module) -> torch.nn.Module:
-    """An eval-mode copy in which every submodule that defines ``prepare_script()`` has run it (a model whose
-    right-hand side is Python, e.g. :class:`neurofuzzy.tms.physics_model.PhysicsFuzzyModel`, swaps it for a trace)."""
-    module = copy.deepcopy(module).eval()
+    """An eval-mode copy, parameters frozen, in which every submodule that defines ``prepare_script()`` has run it (a
+    model whose right-hand side is Python, e.g. :class:`neurofuzzy.tms.physics_model.PhysicsFuzzyModel`, swaps it
+    for a trace)."""
+    module = copy.deepcopy(module).eval().requires_grad_(False)  # a predictor's outputs carry no autograd graph
     for sub in module.modules():
         hook = getattr(sub, "prepare_script", None)
         if callable(hook):
