@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from neurofuzzy.fuzzy import SAMPLERS, FuzzyVector, ParameterSet, TriangularFuzzyNumber, parameter_set
@@ -152,6 +152,11 @@ def fuzzy_vectors(draw):
     numbers = {}
     for i in range(n_p):
         a, b, c = sorted(draw(st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3, unique=True)))
+        # sides narrower than ~1e-9 of the values are below what a float64 grid can split into distinct points
+        # (hypothesis found <0, 1000 − 1e-13, 1000>: two grid points round together and the membership of the
+        # upper end rounds to 0); the properties below are about resolvable intervals
+        tiny = 1e-9 * max(1.0, abs(a), abs(c))
+        assume(b - a > tiny and c - b > tiny)
         numbers[f"p{i}"] = TriangularFuzzyNumber(a, b, c)
     return FuzzyVector(numbers)
 
