@@ -17,7 +17,9 @@ Independent of the code that made the claims: this script reads the split files 
 4. the selection rule (the first candidate in (rules, parameters) order with ε ≤ ε* on train, holdout_vectors and
    validation) against ``summary.json``'s ``selected`` and each candidate's ``adequate``;
 5. the test ε-level of ``predictor.ts`` (``torch.jit.load``, the shipped artifact) against the selected
-   candidate's and the predictor's own ``epsilon_level``.
+   candidate's and the predictor's own ``epsilon_level``;
+6. eq. 8: each α-cut of the fuzzy proximity against the searched points stored in ``summary.json``, and the points
+   that define the cuts simulated afresh and rolled out by ``predictor.ts``.
 
 Tolerance: a recomputed value agrees when |a − b| ≤ rtol·max(|a|, |b|) + ATOL, rtol = 1e-6 for a float64 run and
 1e-5 for a float32 one (``tms.dtype``; ``--rtol`` overrides). On the machine that made the run the numbers agree
@@ -170,6 +172,49 @@ class Checker:
         self.rows.append(f"{'ok ' if ok else 'BAD'}  {what:<44s} recomputed {recomputed!s:<26s} claimed {claimed}")
 
 
+@torch.no_grad()
+def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: dict, dt: float) -> None:
+    """Eq. 8: each α-cut [lower, upper] is the min and max of r over the searched points inside that α-cut box, and
+    the points that define the cuts, simulated afresh and rolled out by ``predictor.ts``, have the r stored."""
+    from neurofuzzy.data.maneuver_set import simulate_maneuver_set
+    from neurofuzzy.dynamics import Vehicle
+    from neurofuzzy.dynamics.library import ManeuverBatch
+
+    fz = test_ms.fuzzy
+    lo, nom, hi = (torch.tensor(fz[k], dtype=torch.float64) for k in ("lower", "nominal", "upper"))
+    P = torch.tensor(prox["points"], dtype=torch.float64)
+    r = torch.tensor([math.inf if v is None else v for v in prox["distances"]], dtype=torch.float64)
+    ends = []
+    for i, a in enumerate(prox["alphas"]):
+        box_lo, box_hi = lo + a * (nom - lo), hi - a * (hi - nom)
+        tol = 1e-12 * (1 + torch.maximum(box_lo.abs(), box_hi.abs()))
+        inside = ((P >= box_lo - tol) & (P <= box_hi + tol)).all(1)
+        ri = torch.where(inside, r, torch.full_like(r, math.nan))
+        chk.check(f"eq. 8: α = {a:g} cut lower (min over its box)", float(ri.nan_to_num(math.inf).min()),
+                  prox["lower"][i])
+        chk.check(f"eq. 8: α = {a:g} cut upper (max over its box)", float(ri.nan_to_num(-math.inf).max()),
+                  prox["upper"][i])
+        ends += [int(ri.nan_to_num(math.inf).argmin()), int(ri.nan_to_num(-math.inf).argmax())]
+    idx = sorted(set(ends))
+    mi = int(prox["maneuver_index"])
+    batch = ManeuverBatch.from_dict(test_ms.maneuvers).subset([mi])
+    sim = simulate_maneuver_set(Vehicle.from_dict(test_ms.vehicle), _Fuzzy(fz), P[idx], batch,
+                                roles=("check",) * len(idx), nominal_index=None,
+                                store_every=float(test_ms.t[1] - test_ms.t[0]), method=test_ms.info["method"])
+    grid = model_grid(sim, dt)
+    dtype = m.fuzzy_nominal.dtype
+    pred = m.rollout(grid["states"][0, :, 0].to(dtype), grid["controls"][0].to(dtype), P[idx].to(dtype))
+    q = ((pred.to(torch.float64) - grid["states"][0]) ** 2 / test_eps_add[mi]).sum(-1).amax(1)
+    chk.check(f"eq. 8: r of the {len(idx)} cut-defining points, re-simulated", q.tolist(), r[idx].tolist())
+
+
+class _Fuzzy:
+    """The fuzzy specs of a maneuver set as the attributes ``simulate_maneuver_set`` reads."""
+
+    def __init__(self, fz: dict) -> None:
+        self.names, self.lower, self.nominal, self.upper = fz["names"], fz["lower"], fz["nominal"], fz["upper"]
+
+
 def main(argv=None) -> int:
     """Exit 0: every claim reproduces; 1: some claim does not; 2: the folder is not a readable run."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -244,6 +289,8 @@ def check(run: Path, rtol: float | None) -> Checker:
         chk.check("predictor.ts: test ε-level = selected's", got, claimed)
         chk.check("predictor.ts: its epsilon_level attribute", float(m.epsilon_level), claimed)
         chk.check("summary final.epsilon_level", summary["final"]["epsilon_level"], claimed)
+        if (summary.get("proximity") or {}).get("points"):
+            check_proximity(chk, m, test_ms, test_eps_add, summary["proximity"], dt)
     leaked = [name for name in FORBIDDEN if name in sys.modules]
     chk.same("imports: no scores/selection/model_space", leaked, [])
     print(f"check_run {run} (rtol {chk.rtol:g}, atol {ATOL:g}, rollouts in {str(dtype).replace('torch.', '')})")

@@ -88,6 +88,15 @@ class ManeuverSet:
                 f"vectors, {self.t.shape[0] - 1} steps of {float(self.t[1] - self.t[0]):g} s"
                 + (f", {bad} failed" if bad else ""))
 
+    def on_model_grid(self, dt: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(t, states, actuators) every ``dt`` seconds (a multiple of the stored step): the states sampled there,
+        the actuators averaged over each ``dt``.  Shape: (time,), (maneuver, vector, time, state),
+        (maneuver, vector, time - 1, control)."""
+        k = int(round(dt / float(self.t[1] - self.t[0])))
+        n = (self.t.shape[0] - 1) // k
+        act = self.actuators[:, :, : n * k].reshape(*self.actuators.shape[:2], n, k, 3).mean(3)
+        return self.t[: n * k + 1: k].clone(), self.states[:, :, : n * k + 1: k], act
+
     def trajectory_data(self, dtype: torch.dtype = torch.float64):
         """The trajectories as :class:`neurofuzzy.tms.TrajectoryData`, rows maneuver-major (m · W + w); failed
         trajectories are kept (check :attr:`ok`)."""

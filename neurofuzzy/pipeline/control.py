@@ -36,11 +36,13 @@ from neurofuzzy.data.maneuver_set import ManeuverSet, load_maneuver_set, simulat
 from neurofuzzy.pipeline.control_config import ControlRunConfig
 from neurofuzzy.pipeline.outputs import say
 from neurofuzzy.pipeline.record import RunRecord
+from neurofuzzy.dynamics import STATE_NAMES
+from neurofuzzy.tms.data import TrajectoryData
 from neurofuzzy.tms.scores import Split, tube_rule
 from neurofuzzy.tms.selection import SPLITS, CandidateResult
 from neurofuzzy.utils import atomic_write_bytes
 
-__all__ = ["run_control", "ControlRunResult", "CONTROL_FILES", "make_split", "make_splits", "split_parameters"]
+__all__ = ["run_control", "ControlRunResult", "CONTROL_FILES", "make_split", "make_splits", "split_parameters", "at_vertex"]
 
 CONTROL_FILES = {"train": "train.pt", "holdout_vectors": "holdout_vectors.pt", "validation": "validation.pt",
                  "test": "test.pt", "summary": "summary.json", "report": "report.md", "table": "tms_table.md",
@@ -70,10 +72,15 @@ def split_parameters(fuzzy, n_random: int, seed: int) -> tuple[torch.Tensor, tup
     return values, ("nominal",) + ("vertex",) * corners.shape[0] + ("random",) * n_random
 
 
-def _grid_roles(values: torch.Tensor, fuzzy, nominal_index: int) -> tuple[str, ...]:
+def at_vertex(values: torch.Tensor, fuzzy) -> torch.Tensor:
+    """(vectors,) bool: every coordinate at an end of its support (to 1e-12 relative)."""
     lo, hi = (torch.as_tensor(v, dtype=torch.float64) for v in (fuzzy.lower, fuzzy.upper))
-    at_end = ((values - lo).abs() < 1e-12 * (1 + lo.abs())) | ((values - hi).abs() < 1e-12 * (1 + hi.abs()))
-    return tuple("nominal" if i == nominal_index else ("vertex" if bool(at_end[i].all()) else "grid")
+    return (((values - lo).abs() <= 1e-12 * (1 + lo.abs())) | ((values - hi).abs() <= 1e-12 * (1 + hi.abs()))).all(1)
+
+
+def _grid_roles(values: torch.Tensor, fuzzy, nominal_index: int) -> tuple[str, ...]:
+    vertex = at_vertex(values, fuzzy)
+    return tuple("nominal" if i == nominal_index else ("vertex" if bool(vertex[i]) else "grid")
                  for i in range(values.shape[0]))
 
 
@@ -113,20 +120,14 @@ def _simulate_splits(cfg: ControlRunConfig, out: Path, record: RunRecord, progre
 
 def make_split(name: str, ms: ManeuverSet, cfg: ControlRunConfig) -> Split:
     """The maneuver set on the model grid (states every Δτ, actuators averaged over it) with each maneuver's D_add."""
-    k = int(round(cfg.tms.dt / float(ms.t[1] - ms.t[0])))
-    n = (ms.t.shape[0] - 1) // k
-    states = ms.states[:, :, : n * k + 1: k]
-    act = ms.actuators[:, :, : n * k].reshape(*ms.actuators.shape[:2], n, k, 3).mean(3)
-    tol = None if cfg.tube.tolerances is None else torch.tensor([cfg.tube.tolerances[s] for s in
-                                                                  ("x", "y", "z", "phi", "theta", "psi", "u", "v",
-                                                                   "w", "p", "q", "r")], dtype=torch.float64)
+    t, states, act = ms.on_model_grid(cfg.tms.dt)
+    tol = None if cfg.tube.tolerances is None else \
+        torch.tensor([cfg.tube.tolerances[s] for s in STATE_NAMES], dtype=torch.float64)
     eps_add = tube_rule(states, ms.ok, ms.nominal_index, factor=cfg.tube.spread_factor, floor=cfg.tube.floor,
                         tolerances=tol)
-    from neurofuzzy.tms.data import TrajectoryData
-
     M, W = ms.n_maneuvers, ms.n_vectors
-    data = TrajectoryData(t=ms.t[: n * k + 1: k].clone(), states=states.reshape(M * W, n + 1, 12),
-                          controls=act.reshape(M * W, n, 3), params=ms.params.repeat(M, 1),
+    data = TrajectoryData(t=t, states=states.reshape(M * W, *states.shape[2:]),
+                          controls=act.reshape(M * W, *act.shape[2:]), params=ms.params.repeat(M, 1),
                           param_names=tuple(ms.fuzzy["names"]))
     return Split(name=name, data=data, maneuver_names=ms.names, kinds=ms.kinds, roles=ms.roles, eps_add=eps_add,
                  ok=ms.ok.reshape(-1).clone(), nominal_index=int(ms.nominal_index))

@@ -21,19 +21,13 @@ import torch
 __all__ = ["selected_proximity"]
 
 
-def _resampled(ms, k: int) -> tuple[torch.Tensor, torch.Tensor]:
-    n = (ms.t.shape[0] - 1) // k
-    states = ms.states[:, :, : n * k + 1: k]
-    act = ms.actuators[:, :, : n * k].reshape(*ms.actuators.shape[:2], n, k, 3).mean(3)
-    return states[0], act[0]  # one maneuver: (vector, time + 1, 12), (vector, time, 3)
-
-
 def selected_proximity(cfg, test_set, test_split, space, alphas=(0.0, 0.25, 0.5, 0.75, 1.0)) -> dict | None:
     """``{"maneuver", "alphas", "lower", "upper", "necessity", "possibility", "evaluations", "vertex_max"}`` for
     the selected model (None when nothing is selected)."""
     from neurofuzzy.data.maneuver_set import simulate_maneuver_set
     from neurofuzzy.data.simulate import build_fuzzy, build_vehicle
     from neurofuzzy.dynamics.library import ManeuverBatch
+    from neurofuzzy.pipeline.control import at_vertex
     from neurofuzzy.tms.proximity import proximity_by_extension
 
     sel, model = space.selected, space.selected_model
@@ -43,7 +37,6 @@ def selected_proximity(cfg, test_set, test_split, space, alphas=(0.0, 0.25, 0.5,
     batch = ManeuverBatch.from_dict(test_set.maneuvers).subset([m])
     vehicle = build_vehicle(cfg.simulation.vehicle)
     fuzzy = build_fuzzy(cfg.simulation, vehicle)
-    k = int(round(cfg.tms.dt / float(test_set.t[1] - test_set.t[0])))
     eps_add = test_split.eps_add[m]
     dtype = model.z_mean.dtype
     calls = []
@@ -53,7 +46,8 @@ def selected_proximity(cfg, test_set, test_split, space, alphas=(0.0, 0.25, 0.5,
         ms = simulate_maneuver_set(vehicle, fuzzy, P, batch, roles=("search",) * P.shape[0], nominal_index=None,
                                    store_every=cfg.library.store_every, method=cfg.simulation.simulation.method,
                                    dtype=getattr(torch, cfg.simulation.simulation.dtype), chunk=1)
-        true, act = _resampled(ms, k)
+        _, true, act = ms.on_model_grid(cfg.tms.dt)
+        true, act = true[0], act[0]  # one maneuver: (vector, time + 1, 12), (vector, time, 3)
         pred = model.rollout(true[:, 0].to(dtype), act.to(dtype), P.to(dtype)).to(torch.float64)
         r = ((pred - true.to(torch.float64)).square() / eps_add).sum(-1).amax(1)
         r = torch.where(ms.ok[0], r, torch.full_like(r, math.inf))  # a vehicle that failed: no proximity
@@ -63,9 +57,11 @@ def selected_proximity(cfg, test_set, test_split, space, alphas=(0.0, 0.25, 0.5,
     prox = proximity_by_extension(distance, fuzzy, float(cfg.tms.epsilon_star), tuple(alphas),
                                   points=cfg.tms.proximity_points, refine=cfg.tms.proximity_refine)
     P_all, r_all = torch.cat([c[0] for c in calls]), torch.cat([c[1] for c in calls])
-    lo, hi = (torch.as_tensor(v, dtype=torch.float64) for v in (fuzzy.lower, fuzzy.upper))
-    at_vertex = (((P_all - lo).abs() < 1e-12) | ((P_all - hi).abs() < 1e-12)).all(1)
-    return {"maneuver": test_split.maneuver_names[m], **prox.to_dict(), "evaluations": int(P_all.shape[0]),
-            "vertex_max": float(r_all[at_vertex].max()) if bool(at_vertex.any()) else None,
+    vertex = at_vertex(P_all, fuzzy)
+    return {"maneuver": test_split.maneuver_names[m], "maneuver_index": m, **prox.to_dict(),
+            "evaluations": int(P_all.shape[0]),
+            "vertex_max": float(r_all[vertex].max()) if bool(vertex.any()) else None,
+            # every searched p with its r, so that the cuts can be recomputed (experiments/check_run.py)
+            "points": P_all.tolist(), "distances": r_all.tolist(),
             "text": "α-cuts [min, max] of r(p) over each α-cut box of p̃ (eq. 8), on the test maneuver where the "
                     "selected model is worst; necessity / possibility of r ≤ ε*"}

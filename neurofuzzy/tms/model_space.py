@@ -93,7 +93,7 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
     ckdir = None if checkpoint_dir is None else Path(checkpoint_dir)
     if ckdir is not None:
         ckdir.mkdir(parents=True, exist_ok=True)
-    dtype = getattr(torch, getattr(tms, "dtype", "float64"))
+    dtype = getattr(torch, tms.dtype)
     # identification in float64; the rollouts (and the exported model) in ``dtype``, judged against the float64 truth
     train = splits["train"]
     fit_data = train.data.subset(torch.nonzero(train.ok).flatten())  # failed trajectories are frozen: left out
@@ -199,7 +199,7 @@ def _baseline(name: str, train: Split, splits: dict[str, Split], n_parameters: i
         label, msg = "MLP", f"tanh network sized to the selected candidate's {n_parameters} parameters"
     fit_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    dtype = getattr(torch, getattr(tms, "dtype", "float64"))
+    dtype = getattr(torch, tms.dtype)
     model = model.to(dtype)
     with torch.no_grad():
         scores = _scores(model.rollout, splits, dtype)

@@ -34,7 +34,7 @@ Shape:
     mass: p (batch, param) -> (8, batch)
 """
 
-from typing import Any, Dict, Final, List, Sequence, Tuple
+from typing import Any, Final, List, Sequence, Tuple
 
 import torch
 from torch import nn
@@ -197,12 +197,6 @@ class SecantPhysics(nn.Module):
         P = self.force_params.unsqueeze(2).expand(self.force_params.shape[0], v, b).reshape(-1, v * b)
         return self.force_fn(xr, ar, P).reshape(12, v, b).permute(1, 2, 0)
 
-    def nominal(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-        """[η̇, F] at p0 only: x (batch, 12), u (batch, 3) -> (batch, 12)."""
-        b = x.shape[0]
-        P = self.force_params[:, :1].expand(self.force_params.shape[0], b)
-        return self.force_fn(x.t(), u.t(), P).t()
-
     def _knot_weights(self, p: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         """The knot segment j (param, batch) of each δ_i and the weight of its right end (param, batch)."""
         K = self.knot_index.shape[1] // 2
@@ -250,6 +244,3 @@ class SecantPhysics(nn.Module):
         m11, m15, m55, m22, m24, m44, m33, m66 = mass.unbind(0)
         return torch.stack([m11 * a + m15 * e, m22 * b + m24 * d, m33 * c, m24 * b + m44 * d,
                             m15 * a + m55 * e, m66 * f], 1)
-
-    def to_dict(self) -> Dict[str, List[float]]:
-        return {"names": list(self.names), "nominal": self.p_nominal.tolist()}

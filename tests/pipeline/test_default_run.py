@@ -49,7 +49,9 @@ def test_training_states_lie_in_the_tube_around_the_predictions_at_the_reported_
     with torch.no_grad():
         pred = model.rollout(d.states[:, 0].to(dt), d.controls.to(dt), d.params.to(dt)).double()
     q = ((d.states - pred).square() / split.eps_add_rows()[:, None, :]).sum(-1)[split.ok]
-    assert float(q.max()) <= s * (1 + 1e-6) and float(q.max()) >= s * (1 - 1e-6)  # inside, and s is the smallest
+    # inside, and s is the smallest such scale; 1e-6 relative: the float32 model rolled out here in one batch of the
+    # whole split, as the run scored it (measured: equal to the last digit), with room for another BLAS's ordering
+    assert float(q.max()) <= s * (1 + 1e-6) and float(q.max()) >= s * (1 - 1e-6)
     assert s <= summary["epsilon_star"]
 
 
