@@ -125,9 +125,7 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
             left = fit_physics_model(model, fit_data, ridge=tms.ridge, max_samples=tms.max_samples,
                                      seed=tms.seed, init=tms.rule_init)
             message = f"force residual left by the rules: {left:.3f} of the secants' (1 = the rules add nothing)"
-            # the model as its checkpoint reloads it: from_payload builds the physics in ``dtype``, which in float32
-            # differs in the last bit from ``.to(dtype)`` of the float64 build; so scored = saved = exported
-            model = PhysicsFuzzyModel.from_payload(model.to(dtype).checkpoint_payload())
+            model = model.to(dtype)  # as its checkpoint reloads it (from_payload builds the physics in ``dtype``)
             fit_s = time.perf_counter() - t0
             t0 = time.perf_counter()
             scores = {"train": score_model(model.rollout, splits["train"], dtype=dtype)}
@@ -172,7 +170,7 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
     keep("baseline_secant", secant)
     ref = out.selected if out.selected is not None else out.results[0]
     for name in tms.baselines:
-        keep(f"baseline_{name}", lambda name=name: _baseline(name, train, splits, ref.parameters, tms),
+        keep(f"baseline_{name}", lambda name=name: _baseline(name, fit_data, splits, ref.parameters, tms),
              loader=_baseline_loader)
     return out
 
@@ -186,10 +184,10 @@ def _baseline_loader(payload: dict) -> Any:
     return cls.from_payload(payload)
 
 
-def _baseline(name: str, train: Split, splits: dict[str, Split], n_parameters: int, tms: Any):
+def _baseline(name: str, data: Any, splits: dict[str, Split], n_parameters: int, tms: Any):
+    """Fit baseline ``name`` on ``data`` (the ok training trajectories, float64) and score it on every split."""
     from neurofuzzy.tms import baselines
 
-    data = train.data.subset(torch.nonzero(train.ok).flatten()).to(torch.float64)
     t0 = time.perf_counter()
     if name == "arx":
         model, label = baselines.fit_arx(data), "ARX"

@@ -56,7 +56,9 @@ class _Forces(nn.Module):
         super().__init__()
         from neurofuzzy.dynamics.forces import strip_positions
 
-        self.register_buffer("xi", strip_positions(dtype))
+        # in float64, then cast: a float32 linspace differs from it in the last bit at 9 of the 21 strips, which
+        # made a model built in float32 differ from the same model cast with .to(float32)
+        self.register_buffer("xi", strip_positions(torch.float64).to(dtype))
 
     def forward(self, xr: torch.Tensor, ar: torch.Tensor, P: torch.Tensor) -> torch.Tensor:
         from neurofuzzy.dynamics.params import VehicleParams
