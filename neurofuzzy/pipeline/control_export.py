@@ -12,13 +12,12 @@ import json
 from pathlib import Path
 from typing import Any
 
+from neurofuzzy.dynamics import CONTROL_NAMES, STATE_NAMES
 from neurofuzzy.pipeline.outputs import say
 
-__all__ = ["export_selected", "eager_predictor", "training_envelope", "INVARIANT_STATES"]
+__all__ = ["export_selected", "eager_predictor", "training_envelope", "INVARIANTSTATE_NAMES"]
 
-INVARIANT_STATES = ("x", "y", "z", "psi")
-_STATES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
-_CONTROLS = ("delta_r", "delta_s", "n")
+INVARIANTSTATE_NAMES = ("x", "y", "z", "psi")
 
 
 def training_envelope(split) -> dict[str, list[float]]:
@@ -26,8 +25,8 @@ def training_envelope(split) -> dict[str, list[float]]:
     ok = split.ok
     x, u = split.data.states[ok], split.data.controls[ok]
     lo, hi = x.amin(dim=(0, 1)), x.amax(dim=(0, 1))
-    for s in INVARIANT_STATES:
-        i = _STATES.index(s)
+    for s in INVARIANTSTATE_NAMES:
+        i = STATE_NAMES.index(s)
         lo[i], hi[i] = -float("inf"), float("inf")
     return {"state_lo": lo.tolist(), "state_hi": hi.tolist(), "control_lo": u.amin(dim=(0, 1)).tolist(),
             "control_hi": u.amax(dim=(0, 1)).tolist()}
@@ -40,7 +39,7 @@ def make_predictor(model, result, cfg, train_set, split) -> Any:
     scores = {k: v.epsilon for k, v in result.scores.items()}
     return FuzzyPredictor(
         model, fuzzy_lower=fz["lower"], fuzzy_nominal=fz["nominal"], fuzzy_upper=fz["upper"],
-        state_names=_STATES, control_names=_CONTROLS, param_names=fz["names"], dt=cfg.tms.dt,
+        state_names=STATE_NAMES, control_names=CONTROL_NAMES, param_names=fz["names"], dt=cfg.tms.dt,
         epsilon_level=scores.get("test", float("nan")), epsilon_star=cfg.tms.epsilon_star, rules=result.rules,
         envelope=training_envelope(split),
         extra_metadata={"vehicle": train_set.vehicle.get("name", ""),
@@ -50,7 +49,7 @@ def make_predictor(model, result, cfg, train_set, split) -> Any:
                                  "physics with the fuzzy parameters' secants and TSK gains",
                         "epsilon_levels": scores, "epsilon_level_split": "test",
                         "envelope_config": cfg.envelope.to_dict(),
-                        "invariant_states": list(INVARIANT_STATES)})
+                        "invariant_states": list(INVARIANTSTATE_NAMES)})
 
 
 def eager_predictor(cfg, train_set, split, space) -> Any:

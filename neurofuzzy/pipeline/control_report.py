@@ -14,6 +14,9 @@ from typing import Any
 
 import torch
 
+from neurofuzzy.dynamics import STATE_NAMES
+from neurofuzzy.pipeline.figures import _UNITS
+from neurofuzzy.pipeline.stages import _plain
 from neurofuzzy.tms.selection import REPORTING, SELECTING, SPLITS
 
 __all__ = ["build_summary", "write_report", "final_line", "SELECTION_RULE"]
@@ -30,21 +33,6 @@ EPSILON_TEXT = ("ε-level s = max over maneuvers, parameter vectors and times of
                 "same p; every true state lies in the tube E(x̂, s·D_add) around the prediction. D_add = "
                 "diag(max((k·d_i)², floor)) per maneuver, d_i the inclusion's largest deviation from its nominal "
                 "trajectory in state i (or the [tube] tolerances).")
-
-_STATES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
-_UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad", "u": "m/s", "v": "m/s",
-          "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
-
-
-def _clean(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
 
 def _split_info(name: str, ms, split) -> dict:
     return {"file": f"{name}.pt", "maneuvers": list(ms.names), "kinds": sorted(set(ms.kinds)),
@@ -72,7 +60,7 @@ def build_summary(cfg, sets: dict, splits: dict, space, exported, seconds: dict)
     from neurofuzzy.pipeline.control import CONTROL_FILES
 
     sel = space.selected
-    return _clean({
+    return _plain({
         "format": "neurofuzzy-control-run", "epsilon_star": float(cfg.tms.epsilon_star),
         "selection_rule": SELECTION_RULE, "epsilon_definition": EPSILON_TEXT,
         "selecting_splits": list(SELECTING), "reporting_split": REPORTING,
@@ -86,7 +74,7 @@ def build_summary(cfg, sets: dict, splits: dict, space, exported, seconds: dict)
         "information_sets": getattr(space, "infosets", None),
         "splits": {name: _split_info(name, sets[name], splits[name]) for name in SPLITS},
         "envelope": cfg.envelope.to_dict(), "tube": cfg.tube.to_dict(), "dt": float(cfg.tms.dt),
-        "state_names": list(_STATES), "param_names": list(sets["train"].fuzzy["names"]),
+        "state_names": list(STATE_NAMES), "param_names": list(sets["train"].fuzzy["names"]),
         "predictor": None if exported is None else {"torchscript": CONTROL_FILES["torchscript"],
                                                     "export": CONTROL_FILES["export"]},
         "seconds": dict(seconds),
@@ -262,7 +250,7 @@ def trajectories_figure(cfg, split, predictor, path: Path, maneuver: int = 0) ->
     fig, axes = plt.subplots(len(cfg.report.states), 1, figsize=(9, 2.3 * len(cfg.report.states)), sharex=True)
     axes = list(axes) if len(cfg.report.states) > 1 else [axes]
     for ax, s in zip(axes, cfg.report.states):
-        i = _STATES.index(s)
+        i = STATE_NAMES.index(s)
         for w in range(W):
             ax.plot(t, true[w, :, i], color="0.6", lw=0.5)
         for a in range(len(cfg.report.alphas)):
