@@ -25,9 +25,11 @@ from neurofuzzy.anfis import fit_consequents, get_rule_initialiser
 from neurofuzzy.tms.data import TrajectoryData
 from neurofuzzy.tms.model import FuzzyDynamicModel
 
-__all__ = ["set_normalisation", "init_premises", "fit_consequents_one_step", "initialise", "one_step_samples"]
+__all__ = ["set_normalisation", "init_premises", "set_premises", "fit_consequents_one_step", "initialise",
+           "one_step_samples"]
 
 _MIN_WIDTH = 0.25
+_HALF = math.sqrt(2.0 * math.log(2.0))  # half-width at half maximum of a Gaussian of unit σ
 
 
 def _scale(v: torch.Tensor, dim: tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -71,8 +73,16 @@ def init_premises(model: FuzzyDynamicModel, data: TrajectoryData, *, seed: int =
     v = model.anfis_inputs(x, u, p)  # (samples, inputs)
     z = v[:, model.anfis.premise_inputs]  # (samples, premise)
     centres, spreads = get_rule_initialiser(init)(z, model.n_rules, seed=seed)  # (rules, premise) each
-    half = (spreads * math.sqrt(2.0 * math.log(2.0))).clamp_min(min_width * math.sqrt(2.0 * math.log(2.0)))
-    model.anfis.mf.init_from_centres(centres.to(dtype), half.to(dtype))
+    set_premises(model.anfis, centres, spreads, min_width)
+
+
+@torch.no_grad()
+def set_premises(anfis, centres: torch.Tensor, spreads: torch.Tensor, min_width: float = _MIN_WIDTH) -> None:
+    """Each rule's MF centred on its cluster, half-width σ √(2 ln 2) from the cluster's spread σ, floored at
+    ``min_width`` normalised units.  Shape: centres, spreads (rules, premise)."""
+    half = (spreads * _HALF).clamp_min(min_width * _HALF)
+    dtype = anfis.consequent.dtype
+    anfis.mf.init_from_centres(centres.to(dtype), half.to(dtype))
 
 
 @torch.no_grad()

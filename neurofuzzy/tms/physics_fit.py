@@ -14,42 +14,36 @@ that the gain acts at x(τ) for the whole step (exact as Δτ → 0; Δτ = 0.1 
 
 from __future__ import annotations
 
-import math
 
 import torch
 
-from neurofuzzy.anfis import get_rule_initialiser
+from neurofuzzy.anfis import get_rule_initialiser, solve_least_squares
 from neurofuzzy.tms.data import TrajectoryData
-from neurofuzzy.tms.identify import one_step_samples
+from neurofuzzy.tms.identify import _scale, one_step_samples, set_premises
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 
 __all__ = ["fit_physics_model"]
-
-_HALF = math.sqrt(2.0 * math.log(2.0))  # half-width at half maximum of a Gaussian of unit σ
 
 
 @torch.no_grad()
 def _init_premises(model: PhysicsFuzzyModel, x: torch.Tensor, p: torch.Tensor, *, init: str, seed: int,
                    min_width: float) -> None:
-    z = x.index_select(1, model.premise_index)
-    mean, std = z.mean(0), z.std(0)
+    mean, scale = _scale(x.index_select(1, model.premise_index), (0,))
     model.z_mean.copy_(mean)
-    model.z_scale.copy_(torch.where(std > 1e-9 * (1 + mean.abs()), std, torch.ones_like(std)))
+    model.z_scale.copy_(scale)
     zn = model.anfis_inputs(x, p)[:, : model.premise_index.numel()]
     if model.n_rules == 1:
         centres, spreads = zn.mean(0, keepdim=True), zn.std(0, keepdim=True)
     else:
         centres, spreads = get_rule_initialiser(init)(zn, model.n_rules, seed=seed)  # (rules, premise) each
-    half = (spreads * _HALF).clamp_min(min_width * _HALF)
-    model.anfis.mf.init_from_centres(centres.to(zn.dtype), half.to(zn.dtype))
+    set_premises(model.anfis, centres, spreads, min_width)
 
 
-@torch.no_grad()
 def _ridge_solve(A: torch.Tensor, y: torch.Tensor, ridge: float) -> torch.Tensor:
-    A, y = A.double(), y.double()
-    G = A.T @ A
-    lam = ridge * float(G.diagonal().mean().clamp_min(1e-300))
-    return torch.linalg.solve(G + lam * torch.eye(G.shape[0], dtype=G.dtype), A.T @ y)
+    """Ridge least squares with λ = ``ridge`` · mean(diag AᵀA) (relative, so it means the same whatever the
+    scales): y (samples,) -> (columns,)."""
+    lam = ridge * float(A.double().square().sum(0).mean().clamp_min(1e-300))
+    return solve_least_squares(A, y[:, None], lam)[:, 0]  # ridge = 0: the rank-revealing solver
 
 
 @torch.no_grad()
