@@ -142,19 +142,20 @@ class Checker:
     def __init__(self, rtol: float) -> None:
         self.rtol, self.rows, self.bad, self.worst = rtol, [], 0, 0.0
 
-    def close(self, a, b) -> bool:
+    def close(self, a, b, rtol: float | None = None) -> bool:
+        rtol = self.rtol if rtol is None else rtol
         if isinstance(a, list) or isinstance(b, list):
             return (isinstance(a, list) and isinstance(b, list) and len(a) == len(b)
-                    and all(self.close(x, y) for x, y in zip(a, b)))
+                    and all(self.close(x, y, rtol) for x, y in zip(a, b)))
         a, b = _finite_or_none(a), _finite_or_none(b)
         if a is None or b is None:
             return a is None and b is None
         if abs(a - b) > ATOL:
             self.worst = max(self.worst, abs(a - b) / max(abs(a), abs(b)))
-        return abs(a - b) <= self.rtol * max(abs(a), abs(b)) + ATOL
+        return abs(a - b) <= rtol * max(abs(a), abs(b)) + ATOL
 
-    def check(self, what: str, recomputed, claimed) -> None:
-        ok = self.close(recomputed, claimed)
+    def check(self, what: str, recomputed, claimed, rtol: float | None = None) -> None:
+        ok = self.close(recomputed, claimed, rtol)
         self.bad += not ok
         def show(v) -> str:
             if isinstance(v, list):
@@ -205,7 +206,11 @@ def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: 
     dtype = m.fuzzy_nominal.dtype
     pred = m.rollout(grid["states"][0, :, 0].to(dtype), grid["controls"][0].to(dtype), P[idx].to(dtype))
     q = ((pred.to(torch.float64) - grid["states"][0]) ** 2 / test_eps_add[mi]).sum(-1).amax(1)
-    chk.check(f"eq. 8: r of the {len(idx)} cut-defining points, re-simulated", q.tolist(), r[idx].tolist())
+    # the run rolled these points out in the eager model inside larger batches; here predictor.ts rolls out only
+    # them: in float32 that moves r (a small difference of large states) by up to 3.3e-5 relative on the default
+    # run (measured), hence 1e-4 for float32 runs; float64 runs keep the run's rtol
+    rtol = max(chk.rtol, 1e-4) if dtype == torch.float32 else chk.rtol
+    chk.check(f"eq. 8: r of the {len(idx)} cut-defining points, re-simulated", q.tolist(), r[idx].tolist(), rtol)
 
 
 class _Fuzzy:
