@@ -25,13 +25,14 @@ import torch
 
 from neurofuzzy.data.dataset import DATASET_FORMAT_VERSION, IntervalDataset
 from neurofuzzy.fuzzy import ParameterSet
-from neurofuzzy.utils import atomic_torch_save
+from neurofuzzy.utils import atomic_torch_save, verify_content_hash
 
 __all__ = ["FORMAT_TAG", "save_dataset", "load_dataset", "dataset_payload"]
 
 FORMAT_TAG = "neurofuzzy.interval_dataset"
 _TENSORS = ("t", "states", "commands", "actuators", "status", "params_values")
 _ZIP_MAGIC = b"PK\x03\x04"
+_DAMAGED_ADVICE = "restore it from a copy or simulate it again (neurofuzzy simulate, or the run that wrote it)"
 
 
 def dataset_payload(ds: IntervalDataset) -> dict[str, Any]:
@@ -79,6 +80,7 @@ def _read_payload(path: Path) -> dict:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ValueError(f"{path}: not a neurofuzzy interval dataset (cannot be read as plain tensors: "
                          f"{first[:200]})") from None
+    verify_content_hash(obj, path, what="dataset", format_tag=FORMAT_TAG, advice=_DAMAGED_ADVICE)
     if not isinstance(obj, dict) or obj.get("format") != FORMAT_TAG:
         what = f"keys {sorted(map(str, obj))[:6]}" if isinstance(obj, dict) else type(obj).__name__
         raise ValueError(f"{path}: not a neurofuzzy interval dataset (a torch file holding {what}, "

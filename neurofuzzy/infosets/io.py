@@ -15,7 +15,7 @@ import torch
 from neurofuzzy.infosets.ellipsoid import Ellipsoids
 from neurofuzzy.infosets.infosets import InformationSets
 from neurofuzzy.infosets.tube import FuzzyTube, Tube
-from neurofuzzy.utils import atomic_torch_save
+from neurofuzzy.utils import atomic_torch_save, verify_content_hash
 
 __all__ = ["INFOSETS_FORMAT", "INFOSETS_VERSION", "default_infosets_path", "save_infosets", "load_infosets"]
 
@@ -49,6 +49,8 @@ def load_infosets(path: str | os.PathLike) -> InformationSets:
         d = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as exc:  # truncated, not a torch file, or pickled objects
         raise ValueError(f"{path}: not a readable information-sets file ({type(exc).__name__}: {exc})") from None
+    verify_content_hash(d, path, what="information-sets file", format_tag=INFOSETS_FORMAT,
+                        advice="compute it again from its dataset (neurofuzzy infosets DATASET) or restore a copy")
     if not isinstance(d, dict) or d.get("format") != INFOSETS_FORMAT:
         raise ValueError(f"{path}: not a neurofuzzy information-sets file (format tag "
                          f"{d.get('format') if isinstance(d, dict) else None!r}, expected {INFOSETS_FORMAT!r})")

@@ -1,18 +1,21 @@
-"""The configuration of the whole pipeline (``neurofuzzy run``): one TOML file, validated before any work.
+"""The configuration of a run that identifies the model of the *controlled* vehicle over a maneuver library.
 
-Layout (every section optional but ``[fuzzy]``; the first five sections, ``[holdout]``, ``[tube]`` and ``[tms]`` are
-:class:`neurofuzzy.tms.experiment.ExperimentConfig`; see ``experiments/remus100_tms.toml``)::
+A run config with a ``[library]`` section (the built-in default has one) is read by :class:`ControlRunConfig`::
 
-    extends = "base.toml"    # optional: start from another config ("single_maneuver": the built-in one)
-    description = "..."
-    [vehicle] [fuzzy] [sampling] [maneuver] [simulation]  # neurofuzzy.data.SimulationConfig: the training set S_p
-    [holdout]    method = "random", n = 32, seed = 1, alpha = 0.0   # held-out parameter vectors, never in S_p
-    [tube]       spread_factor = 1.5, floor = 1e-4  |  eps_add = {x = 4.0, ...}  # D_add of eq. 7 (all states)
-    [infosets]   method = "mvee", every = 0.5        # ellipsoids of eqs. 4-6 every `every` seconds
-    [tms]        epsilon_star = ..., rules = [...], dt = ..., [tms.train] epochs = ...   # neurofuzzy.tms.TMSConfig
-    [report]     states = ["z", "theta", "psi", "u"], alphas = [0.0, 0.5, 1.0]
+    [vehicle] [fuzzy] [sampling]       # as neurofuzzy.data.SimulationConfig: the vehicle, p̃ and the grid S_p
+    [simulation]  duration = 60.0, step = 0.02, method = "rk4", dtype = "float64"
+    [envelope]    rudder_deg = 15.0, stern_deg = 10.0, rpm = [600.0, 1500.0], depth = [10.0, 10.0], speed = [...]
+    [library]     train = { zigzag = 2, ... }, validation = { ... }, test = { ... }, seeds = [0, 1, 2]
+                  holdout_vectors = 16, vector_seed = 7, store_every = 0.1, chunk = 8
+    [tube]        spread_factor = 1.5, floor = 1e-4    |  tolerances = { x = 1.0, ... } (physical units, all 12)
+    [tms]         rules = [1, 2, 4], epsilon_star = 0.25, dt = 0.1, substeps = 1, knots = 1,
+                  premise_states = ["u", "theta"]
+                  ridge = 1e-6, max_samples = 40000, rule_init = "kmeans", baselines = ["arx", "mlp"],
+                  polish_epochs = 30, polish_lam = 10.0, proximity_points = 2, proximity_refine = 1,
+                  dtype = "float32", threads = 1
+    [report]      states = ["z", "theta", "psi", "u"], alphas = [0.0, 0.5, 1.0]
 
-A bad key, type or range raises ``ValueError`` whose one-line message names the key (``tms.epsilon_star ...``).
+Every section is a frozen dataclass that checks itself; a bad key, type or range raises ``ValueError`` naming it.
 """
 
 from __future__ import annotations
@@ -20,192 +23,247 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
-from neurofuzzy.data.checks import check_keys, check_table, choice, real
+from neurofuzzy.data.checks import check_keys, check_table, choice, integer, real
+from neurofuzzy.data.config import SimulationConfig
 from neurofuzzy.dynamics import STATE_NAMES
-from neurofuzzy.tms.experiment import SIMULATION_SECTIONS, ExperimentConfig
-from neurofuzzy.utils import read_toml, write_toml
+from neurofuzzy.dynamics.library import KINDS, Envelope
 
-__all__ = ["RunConfig", "InfosetsConfig", "ReportConfig", "default_config_path", "single_maneuver_config_path"]
+__all__ = ["LibraryConfig", "ControlTubeConfig", "ControlTMSConfig", "ControlReportConfig", "ControlRunConfig",
+           "is_control_config"]
 
-INFOSET_METHODS = ("mvee", "mintrace")
-
-
-def default_config_path() -> Path:
-    """The built-in default of ``neurofuzzy run``: REMUS 100 with fuzzy coefficients over a maneuver library
-    (:class:`neurofuzzy.pipeline.control_config.ControlRunConfig`), shipped inside the package."""
-    return Path(__file__).resolve().parent / "default.toml"
+BASELINES = ("arx", "mlp")
 
 
-def single_maneuver_config_path() -> Path:
-    """The built-in single-maneuver config (one maneuver, :class:`RunConfig`): ``extends = "single_maneuver"``."""
-    return Path(__file__).resolve().parent / "single_maneuver.toml"
-
-
-_BUILTIN = {"default": default_config_path, "single_maneuver": single_maneuver_config_path}
+def _counts(d: Any, where: str) -> dict[str, int]:
+    check_table(d, where)
+    out = {}
+    for kind, n in d.items():
+        if kind not in KINDS:
+            raise ValueError(f"{where}.{kind}: unknown maneuver kind (valid: {', '.join(sorted(KINDS))})")
+        out[kind] = integer(n, f"{where}.{kind}", low=0)
+    if not sum(out.values()):
+        raise ValueError(f"{where}: draw at least one maneuver")
+    return out
 
 
 @dataclass(frozen=True)
-class InfosetsConfig:
-    method: str = "mvee"
-    every: float = 0.5  # s between the time steps whose ellipsoids are computed (multiple of simulation.step)
+class LibraryConfig:
+    """How many maneuvers of each kind each split draws from the envelope, and with which seeds."""
+
+    train: Mapping[str, int]
+    validation: Mapping[str, int]
+    test: Mapping[str, int]
+    seeds: tuple[int, int, int] = (0, 1, 2)
+    holdout_vectors: int = 16
+    vector_seed: int = 7
+    store_every: float = 0.1
+    chunk: int = 8
 
     def __post_init__(self) -> None:
-        choice(self.method, INFOSET_METHODS, "infosets.method")
-        object.__setattr__(self, "every", real(self.every, "infosets.every", low=0.0, low_open=True))
+        for name in ("train", "validation", "test"):
+            object.__setattr__(self, name, _counts(getattr(self, name), f"library.{name}"))
+        seeds = tuple(integer(s, "library.seeds") for s in self.seeds)
+        if len(seeds) != 3 or len(set(seeds)) != 3:
+            raise ValueError(f"library.seeds: give three different seeds (train, validation, test), got {list(seeds)}")
+        object.__setattr__(self, "seeds", seeds)
+        object.__setattr__(self, "holdout_vectors", integer(self.holdout_vectors, "library.holdout_vectors", low=1))
+        object.__setattr__(self, "vector_seed", integer(self.vector_seed, "library.vector_seed"))
+        object.__setattr__(self, "store_every", real(self.store_every, "library.store_every", low=0.0, low_open=True))
+        object.__setattr__(self, "chunk", integer(self.chunk, "library.chunk", low=1))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["seeds"] = list(self.seeds)
+        return {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in d.items()}
 
 
 @dataclass(frozen=True)
-class ReportConfig:
+class ControlTubeConfig:
+    """D_add of eq. 7 per maneuver: the spread rule ε_add,i = max((k d_i)², floor), or ``tolerances``: the
+    admissible error of every state in physical units (m, rad, m/s, rad/s), ε_add,i = tolerance_i²."""
+
+    spread_factor: float = 1.5
+    floor: float = 1e-4
+    tolerances: Mapping[str, float] | None = None
+
+    def __post_init__(self) -> None:
+        real(self.spread_factor, "tube.spread_factor", low=0.0, low_open=True)
+        real(self.floor, "tube.floor", low=0.0, low_open=True)
+        if self.tolerances is not None:
+            check_table(self.tolerances, "tube.tolerances")
+            missing = [s for s in STATE_NAMES if s not in self.tolerances]
+            extra = [s for s in self.tolerances if s not in STATE_NAMES]
+            if missing or extra:
+                raise ValueError(f"tube.tolerances: give every state {list(STATE_NAMES)} once (missing {missing}, "
+                                 f"unknown {extra})")
+            object.__setattr__(self, "tolerances", {s: real(self.tolerances[s], f"tube.tolerances.{s}", low=0.0,
+                                                            low_open=True) for s in STATE_NAMES})
+
+    def to_dict(self) -> dict:
+        d = {"spread_factor": self.spread_factor, "floor": self.floor}
+        if self.tolerances is not None:
+            d["tolerances"] = dict(self.tolerances)
+        return d
+
+
+@dataclass(frozen=True)
+class ControlTMSConfig:
+    """The candidates (rule counts of the physics-structured fuzzy model) and how they are identified."""
+
+    rules: tuple[int, ...] = (1, 2, 4)
+    epsilon_star: float = 0.25
+    dt: float = 0.1
+    substeps: int = 1
+    knots: int = 1
+    premise_states: tuple[str, ...] = ("u", "theta")
+    ridge: float = 1e-6
+    max_samples: int = 40000
+    rule_init: str = "kmeans"
+    baselines: tuple[str, ...] = BASELINES
+    mlp_epochs: int = 60
+    polish_epochs: int = 30
+    polish_lam: float = 10.0
+    proximity_points: int = 2
+    proximity_refine: int = 1
+    dtype: str = "float32"
+    threads: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        rules = tuple(integer(r, "tms.rules", low=1) for r in self.rules)
+        if not rules or len(set(rules)) != len(rules):
+            raise ValueError(f"tms.rules: give distinct rule counts >= 1, got {list(self.rules)}")
+        object.__setattr__(self, "rules", tuple(sorted(rules)))
+        real(self.epsilon_star, "tms.epsilon_star", low=0.0, low_open=True)
+        real(self.dt, "tms.dt", low=0.0, low_open=True)
+        integer(self.substeps, "tms.substeps", low=1)
+        integer(self.knots, "tms.knots", low=1)
+        for s in self.premise_states:
+            if s not in STATE_NAMES:
+                raise ValueError(f"tms.premise_states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
+        object.__setattr__(self, "premise_states", tuple(self.premise_states))
+        real(self.ridge, "tms.ridge", low=0.0)
+        integer(self.max_samples, "tms.max_samples", low=100)
+        choice(self.rule_init, ("kmeans", "fcm", "subtractive"), "tms.rule_init")
+        for b in self.baselines:
+            choice(b, BASELINES, "tms.baselines")
+        object.__setattr__(self, "baselines", tuple(self.baselines))
+        integer(self.mlp_epochs, "tms.mlp_epochs", low=1)
+        choice(self.dtype, ("float32", "float64"), "tms.dtype")
+        integer(self.polish_epochs, "tms.polish_epochs", low=0)
+        integer(self.proximity_points, "tms.proximity_points", low=2)
+        integer(self.proximity_refine, "tms.proximity_refine", low=0)
+        real(self.polish_lam, "tms.polish_lam", low=0.0)
+        integer(self.threads, "tms.threads", low=0)
+        integer(self.seed, "tms.seed")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+@dataclass(frozen=True)
+class ControlReportConfig:
     states: tuple[str, ...] = ("z", "theta", "psi", "u")
     alphas: tuple[float, ...] = (0.0, 0.5, 1.0)
 
     def __post_init__(self) -> None:
-        states = tuple(self.states)
-        for s in states:
+        for s in self.states:
             if s not in STATE_NAMES:
                 raise ValueError(f"report.states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
-        if not states:
-            raise ValueError("report.states: name at least one state to draw")
-        alphas = tuple(real(a, "report.alphas", low=0.0, high=1.0) for a in self.alphas)
-        if not alphas:
-            raise ValueError("report.alphas: give at least one α level")
-        object.__setattr__(self, "states", states)
-        object.__setattr__(self, "alphas", tuple(sorted(set(alphas))))
+        alphas = tuple(sorted({real(a, "report.alphas", low=0.0, high=1.0) for a in self.alphas}))
+        if not self.states or not alphas:
+            raise ValueError("report: name at least one state and one α level")
+        object.__setattr__(self, "states", tuple(self.states))
+        object.__setattr__(self, "alphas", alphas)
+
+    def to_dict(self) -> dict:
+        return {"states": list(self.states), "alphas": list(self.alphas)}
 
 
-def _merge(base: dict, over: Mapping[str, Any]) -> dict:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
-    return out
-
-
-def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
-    """The TOML at ``path`` with its ``extends`` chain resolved; the folder relative paths are read from (the
-    first file that names a vehicle file, else the file itself)."""
-    if path.resolve() in seen:
-        raise ValueError(f"extends: {path} extends itself (a cycle)")
-    data = read_toml(path)
-    parent = data.pop("extends", None)
-    if parent is None:
-        return data, path.parent
-    if not isinstance(parent, str) or not parent:
-        raise ValueError(f"extends: expected a file name or \"default\", got {parent!r}")
-    base_path = _BUILTIN[parent]() if parent in _BUILTIN else (path.parent / parent)
-    if not base_path.is_file():
-        raise ValueError(f"extends: no such config file {base_path}")
-    base, base_dir = _read_with_extends(base_path, seen + (path.resolve(),))
-    if "file" in data.get("vehicle", {}):
-        base_dir = path.parent
-    if "vehicle" in data and ("preset" in data["vehicle"] or "file" in data["vehicle"]):
-        base.get("vehicle", {}).pop("preset", None)  # a variant's vehicle replaces the base's, not adds to it
-        base.get("vehicle", {}).pop("file", None)
-    return _merge(base, data), base_dir
-
-
-def read_config(cls, path: str | os.PathLike | None, default: Path):
-    """``cls.from_dict`` of the TOML at ``path`` (``default`` when None) with its ``extends`` chain resolved; a
-    ValueError names the file first."""
-    path = Path(path) if path is not None else default
-    try:
-        data, base_dir = _read_with_extends(path, ())
-        return cls.from_dict(data, base_dir=base_dir)
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
-
-
-def _section(cls, d: Mapping[str, Any], name: str):
+def _section(cls, d: Any, name: str):
     check_table(d, name)
     check_keys(d, [f.name for f in fields(cls)], name)
     try:
         return cls(**dict(d))
-    except TypeError as exc:  # wrong type deep inside: still name the section
+    except TypeError as exc:
         raise ValueError(f"{name}: {exc}") from None
 
 
+_SIM_KEYS = ("description", "vehicle", "fuzzy", "sampling", "simulation")
+
+
 @dataclass(frozen=True)
-class RunConfig:
-    """Everything ``neurofuzzy run`` needs: the TMS experiment (simulation, held-out set, tube, TMS settings; see
-    :class:`neurofuzzy.tms.experiment.ExperimentConfig`) plus the information sets and the report."""
+class ControlRunConfig:
+    """Everything a maneuver-library run needs (see the module docstring)."""
 
-    experiment: ExperimentConfig
-    infosets: InfosetsConfig = field(default_factory=InfosetsConfig)
-    report: ReportConfig = field(default_factory=ReportConfig)
-
-    @property
-    def simulation(self):
-        return self.experiment.simulation
-
-    @property
-    def holdout(self):
-        return self.experiment.holdout
-
-    @property
-    def tube(self):
-        return self.experiment.tube
-
-    @property
-    def tms(self):
-        return self.experiment.tms
+    simulation: SimulationConfig
+    envelope: Envelope
+    library: LibraryConfig
+    tube: ControlTubeConfig = field(default_factory=ControlTubeConfig)
+    tms: ControlTMSConfig = field(default_factory=ControlTMSConfig)
+    report: ControlReportConfig = field(default_factory=ControlReportConfig)
 
     def __post_init__(self) -> None:
         step = self.simulation.simulation.step
-        for key, value in (("infosets.every", self.infosets.every), ("tms.dt", self.tms.dt)):
+        for key, value in (("library.store_every", self.library.store_every), ("tms.dt", self.tms.dt)):
             ratio = value / step
             if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
                 raise ValueError(f"{key}: {value} s is not a multiple of simulation.step {step} s")
+        ratio = self.tms.dt / self.library.store_every
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise ValueError(f"tms.dt: {self.tms.dt} s is not a multiple of library.store_every "
+                             f"{self.library.store_every} s")
         if self.tms.dt > self.simulation.simulation.duration:
             raise ValueError(f"tms.dt: {self.tms.dt} s is longer than simulation.duration")
-        for key in ("premise_states", "consequent_states"):
-            for s in getattr(self.tms, key) or ():
-                if isinstance(s, str) and s not in STATE_NAMES:
-                    raise ValueError(f"tms.{key}: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
-                if not isinstance(s, str) and not 0 <= int(s) < len(STATE_NAMES):
-                    raise ValueError(f"tms.{key}: state index {s} is outside 0..{len(STATE_NAMES) - 1}")
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None = None) -> "RunConfig":
+    def from_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None = None) -> "ControlRunConfig":
         check_table(d, "config")
-        check_keys(d, SIMULATION_SECTIONS + ("holdout", "tube", "infosets", "tms", "report"), "")
+        check_keys(d, _SIM_KEYS + ("envelope", "library", "tube", "tms", "report"), "")
+        if "library" not in d:
+            raise ValueError("library: missing section [library] (the maneuvers of each split)")
+        sim = SimulationConfig.from_dict({k: v for k, v in d.items() if k in _SIM_KEYS}, base_dir=base_dir)
+        env = d.get("envelope", {})
+        check_table(env, "envelope")
         try:
-            experiment = ExperimentConfig.from_dict({k: v for k, v in d.items() if k not in ("infosets", "report")},
-                                                    base_dir=base_dir)
-        except TypeError as exc:  # a wrong type deep inside a section: still one clear line
-            raise ValueError(str(exc)) from None
-        return cls(experiment=experiment, infosets=_section(InfosetsConfig, d.get("infosets", {}), "infosets"),
-                   report=_section(ReportConfig, d.get("report", {}), "report"))
+            envelope = Envelope.from_dict(env)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"envelope: {exc}") from None
+        return cls(simulation=sim, envelope=envelope, library=_section(LibraryConfig, d["library"], "library"),
+                   tube=_section(ControlTubeConfig, d.get("tube", {}), "tube"),
+                   tms=_section(ControlTMSConfig, d.get("tms", {}), "tms"),
+                   report=_section(ControlReportConfig, d.get("report", {}), "report"))
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike | None = None) -> "RunConfig":
-        """Read ``path`` (the built-in single-maneuver config when None); errors start with the file name and the
-        key.
+    def from_toml(cls, path: str | os.PathLike | None = None) -> "ControlRunConfig":
+        """Read ``path`` (the built-in default when None), ``extends`` resolved; errors name the file and key."""
+        from neurofuzzy.pipeline.config import default_config_path, read_config
 
-        ``extends = "base.toml"`` (relative to the file, or ``"single_maneuver"`` / ``"default"`` for a built-in
-        config) reads the base first and lays this file's tables over it, key by key, so a variant states only what
-        it changes."""
-        return read_config(cls, path, single_maneuver_config_path())
+        return read_config(cls, path, default_config_path())
 
     def to_dict(self) -> dict:
-        out = self.simulation.to_dict()
-        out["holdout"] = {f.name: getattr(self.holdout, f.name) for f in fields(self.holdout)}
-        out["tube"] = self.tube.to_dict()
-        out["infosets"] = {"method": self.infosets.method, "every": self.infosets.every}
-        out["tms"] = self.tms.to_dict()
-        out["report"] = {"states": list(self.report.states), "alphas": list(self.report.alphas)}
-        return out
-
-    def to_toml(self, path: str | os.PathLike) -> Path:
-        return write_toml(self.to_dict(), path)
-
-    def holdout_simulation(self):
-        """The simulation config of the held-out set: the same vehicle, maneuver and step, other parameters."""
-        return self.experiment.holdout_simulation()
+        sim = self.simulation.to_dict()
+        sim.pop("maneuver", None)
+        return {**sim, "envelope": self.envelope.to_dict(), "library": self.library.to_dict(),
+                "tube": self.tube.to_dict(), "tms": self.tms.to_dict(), "report": self.report.to_dict()}
 
     def fingerprint(self) -> str:
-        """A short hash of the resolved config: a resumed run must have the same one."""
         blob = json.dumps(self.to_dict(), sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def is_control_config(path: str | os.PathLike | None) -> bool:
+    """True when the config (its ``extends`` chain resolved) has a ``[library]`` section."""
+    from neurofuzzy.pipeline.config import _read_with_extends, default_config_path
+
+    path = Path(path) if path is not None else default_config_path()
+    try:
+        data, _ = _read_with_extends(path, ())
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return "library" in data
