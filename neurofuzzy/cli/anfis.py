@@ -72,6 +72,10 @@ def register(subparsers) -> None:
 
 
 def _fit(args) -> int:
+    from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
+    check_output_file(args.plot, flag="--plot", example="memberships.png")
+    check_output_file(args.out, example="model.ts")
+
     import copy
 
     import torch
@@ -130,6 +134,9 @@ def _fit(args) -> int:
 
 
 def _predict(args) -> int:
+    from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
+    check_output_file(args.out, example="pred.csv")
+
     import numpy as np
     import torch
 

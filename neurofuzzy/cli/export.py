@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
+    from neurofuzzy.utils.paths import check_output_folder  # output paths checked before any work
+    check_output_folder(args.out or Path(args.checkpoint).resolve().parent, flag="--out" if args.out else None)
+
     from neurofuzzy.export import save_program, save_torchscript
     from neurofuzzy.pipeline.reexport import predictor_from_checkpoint
 

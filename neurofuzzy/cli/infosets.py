@@ -31,6 +31,10 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
+    check_output_file(args.out or Path(args.dataset).with_suffix(".infosets.pt"),
+                      flag="--out" if args.out else None, example="dataset.infosets.pt")
+
     from neurofuzzy.data import load_dataset
     from neurofuzzy.infosets import compute_infosets, default_infosets_path, get_ellipsoid_method, save_infosets
     from neurofuzzy.utils import Progress

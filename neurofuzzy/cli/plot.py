@@ -24,6 +24,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
+    check_output_file(args.out, example="tube.png")
+
     from neurofuzzy.cli import CLIError
     from neurofuzzy.data import load_dataset
     from neurofuzzy.infosets import compute_infosets, default_infosets_path, load_infosets

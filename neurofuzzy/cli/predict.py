@@ -49,6 +49,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
+    check_output_file(args.out, example="pred.csv")
+
     import torch
 
     out = _out_path(args.out)

@@ -35,6 +35,9 @@ def _run_control(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from neurofuzzy.utils.paths import check_output_folder  # output paths checked before any work
+    check_output_folder(args.out)
+
     from neurofuzzy.cli import launched_by_torchrun
     from neurofuzzy.pipeline import RunConfig, run_pipeline
     from neurofuzzy.pipeline.control_config import is_control_config

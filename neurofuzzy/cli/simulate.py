@@ -25,6 +25,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
+    check_output_file(args.out, example="dataset.pt")
+
     from neurofuzzy.cli import CLIError, launched_by_torchrun
     from neurofuzzy.data import SimulationConfig, simulate_dataset
 

@@ -80,13 +80,17 @@ def _check_writable(folder: Path, label: str) -> None:
                           "or change its permissions")
 
 
-def check_output_file(path: str | os.PathLike, *, flag: str | None = "--out", example: str | None = None) -> Path:
+def check_output_file(path: str | os.PathLike | None, *, flag: str | None = "--out",
+                      example: str | None = None) -> Path | None:
     """Refuse an output file path that cannot be written (see the module docstring); returns it as a ``Path``.
 
     An existing file is fine (it will be replaced atomically, which needs only its folder to be writable).
     ``flag`` is the option that gave the path, for the message (``None``: just the path); ``example`` a file name
-    to suggest when the path is a folder (``dataset.pt`` gives "e.g. out/dataset.pt").
+    to suggest when the path is a folder (``dataset.pt`` gives "e.g. out/dataset.pt"). ``None`` (an optional
+    output not asked for) passes.
     """
+    if path is None:
+        return None
     path = Path(path)
     label = _label(flag, path)
     if not str(path) or path.name in ("", ".", ".."):
@@ -102,12 +106,14 @@ def check_output_file(path: str | os.PathLike, *, flag: str | None = "--out", ex
     return path
 
 
-def check_output_folder(path: str | os.PathLike, *, flag: str | None = "--out") -> Path:
+def check_output_folder(path: str | os.PathLike | None, *, flag: str | None = "--out") -> Path | None:
     """Refuse an output folder that cannot be written (see the module docstring); returns it as a ``Path``.
 
     An existing folder must be writable; a missing one must be creatable (its nearest existing ancestor a writable
-    folder). Nothing is created.
+    folder). Nothing is created. ``None`` passes.
     """
+    if path is None:
+        return None
     path = Path(path)
     label = _label(flag, path)
     if os.path.lexists(path) and not path.is_dir():
