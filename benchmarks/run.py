@@ -4,12 +4,11 @@
 
 Without ``--config`` this times what ``neurofuzzy run --out DIR`` runs: the built-in default
 (``neurofuzzy/pipeline/default.toml``, the maneuver-library model of the controlled REMUS 100,
-:func:`neurofuzzy.pipeline.control.run_control`). A config with a ``[library]`` section is timed the same way; any
-other config goes through the single-maneuver pipeline (:func:`neurofuzzy.pipeline.run_pipeline`), as the CLI does.
+:func:`neurofuzzy.pipeline.run_pipeline`); ``--config`` times another run config the same way.
 
 Each run goes into a fresh temporary folder (nothing is resumed or cached between runs; the inductor cache is not
 used: the pipeline runs eager). Prints the total and the per-stage seconds of every run (the stages from the run's
-``summary.json`` "seconds"), then per thread count the median total wall time, the median seconds of each stage,
+``run.json`` "seconds"), then per thread count the median total wall time, the median seconds of each stage,
 and the ratio of the median total to the 180 s target and to the first thread count's median (the baseline of
 this run).
 """
@@ -25,14 +24,13 @@ from dataclasses import replace
 from pathlib import Path
 
 from neurofuzzy.pipeline import RunConfig, run_pipeline
-from neurofuzzy.pipeline.control_config import ControlRunConfig, is_control_config
 
 TARGET_S = 180.0
 
 
 def _stage_seconds(tmp: str, fallback: dict) -> dict:
-    """The per-stage seconds the run wrote into summary.json ("seconds"), else the result's own."""
-    path = Path(tmp) / "summary.json"
+    """The per-stage seconds the run wrote into run.json ("seconds"), else the result's own."""
+    path = Path(tmp) / "run.json"
     if path.is_file():
         seconds = json.loads(path.read_text()).get("seconds")
         if seconds:
@@ -41,31 +39,18 @@ def _stage_seconds(tmp: str, fallback: dict) -> dict:
 
 
 def one_run(cfg) -> dict:
-    control = isinstance(cfg, ControlRunConfig)
     with tempfile.TemporaryDirectory(prefix="nf-bench-") as tmp:
         start = time.perf_counter()
-        if control:
-            from neurofuzzy.pipeline.control import run_control
-
-            result = run_control(cfg, tmp, progress=False, echo=None)
-        else:
-            result = run_pipeline(cfg, tmp, progress=False, echo=None)
+        result = run_pipeline(cfg, tmp, progress=False, echo=None)
         total = time.perf_counter() - start
         stages = _stage_seconds(tmp, result.seconds)
-    sel = result.summary["selected"]
-    if control:  # the selected candidate's name ("C=1") or None; candidates vs baselines by "kind"
-        rules = None if result.selected is None else result.selected.rules
-        trained = sum(c["kind"] == "candidate" and c["status"] != "not trained" for c in result.summary["candidates"])
-    else:
-        rules = None if sel is None else sel["rules"]
-        trained = sum(c["status"] != "not trained" for c in result.summary["candidates"])
+    rules = None if result.selected is None else result.selected.rules
+    trained = sum(r.kind == "candidate" for r in result.results)
     return {"total_s": round(total, 2), "stages_s": stages, "selected_rules": rules, "trained": trained}
 
 
 def with_threads(base, threads: int):
-    if isinstance(base, ControlRunConfig):
-        return replace(base, tms=replace(base.tms, threads=threads))
-    return replace(base, experiment=replace(base.experiment, tms=replace(base.tms, threads=threads)))
+    return replace(base, tms=replace(base.tms, threads=threads))
 
 
 def main(argv=None) -> int:
@@ -74,11 +59,9 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
     ap.add_argument("--config", default=None, help="run config (default: the built-in one)")
     args = ap.parse_args(argv)
-    control = is_control_config(args.config)
-    base = ControlRunConfig.from_toml(args.config) if control else RunConfig.from_toml(args.config)
+    base = RunConfig.from_toml(args.config)
     what = "built-in default" if args.config is None else args.config
-    print(f"timing `neurofuzzy run` on the {what} ({'maneuver library' if control else 'single maneuver'})",
-          flush=True)
+    print(f"timing `neurofuzzy run` on the {what}", flush=True)
     medians, stage_medians = {}, {}
     for threads in args.threads:
         cfg = with_threads(base, threads)

@@ -428,14 +428,13 @@ def print_report(res: dict) -> bool:
 
 
 def default_run(threads: int, tmp: str) -> tuple[Path, float]:
-    from neurofuzzy.pipeline.control import run_control
-    from neurofuzzy.pipeline.control_config import ControlRunConfig
+    from neurofuzzy.pipeline import RunConfig, run_pipeline
 
-    cfg = ControlRunConfig.from_toml(None)
+    cfg = RunConfig.from_toml(None)
     cfg = replace(cfg, tms=replace(cfg.tms, threads=threads))
     print(f"no RUN_DIR: running the built-in default into {tmp} ...", flush=True)
     start = time.perf_counter()
-    run_control(cfg, tmp, progress=False, echo=None)
+    run_pipeline(cfg, tmp, progress=False, echo=None)
     return Path(tmp), time.perf_counter() - start
 
 

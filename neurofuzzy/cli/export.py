@@ -25,7 +25,7 @@ def _export(args: argparse.Namespace) -> int:
     check_output_folder(args.out or Path(args.checkpoint).resolve().parent, flag="--out" if args.out else None)
 
     from neurofuzzy.export import save_program, save_torchscript
-    from neurofuzzy.pipeline.reexport import predictor_from_checkpoint
+    from neurofuzzy.pipeline.export import predictor_from_checkpoint
 
     pred, horizon = predictor_from_checkpoint(args.checkpoint, dataset=args.dataset)
     out = Path(args.out) if args.out else Path(args.checkpoint).resolve().parent

@@ -20,7 +20,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import torch
 
@@ -147,10 +147,14 @@ def _store(traj, M: int, W: int, k: int) -> tuple[torch.Tensor, ...]:
 
 def simulate_maneuver_set(vehicle: Any, fuzzy: Any, params: torch.Tensor, batch: Any, *, roles: tuple[str, ...],
                           nominal_index: int | None, store_every: float = 0.1, method: str = "rk4",
-                          dtype: torch.dtype = torch.float64, chunk: int = 8, progress: bool = False
-                          ) -> ManeuverSet:
+                          dtype: torch.dtype = torch.float64, chunk: int = 8, progress: bool = False,
+                          map_chunks: Callable | None = None) -> ManeuverSet:
     """Simulate every maneuver of ``batch`` with every parameter vector (rows of ``params``, named by
-    ``fuzzy.names``); see the module docstring. ``vehicle`` is the base vehicle."""
+    ``fuzzy.names``); see the module docstring. ``vehicle`` is the base vehicle.
+
+    The maneuvers are flown ``chunk`` at a time (one batched ``simulate`` call of chunk × W vehicles each);
+    ``map_chunks(fn, starts)`` (default: in turn, here) may compute the chunks elsewhere, e.g. on the ranks of a
+    torchrun launch (:meth:`neurofuzzy.pipeline.executor.TorchrunExecutor.map`), with the same result."""
     from neurofuzzy.dynamics import simulate
     from neurofuzzy.utils import Progress
 
@@ -161,17 +165,19 @@ def simulate_maneuver_set(vehicle: Any, fuzzy: Any, params: torch.Tensor, batch:
         raise ValueError(f"store_every {store_every} s is not a multiple of the simulation step {h} s")
     M, W = len(batch), params.shape[0]
     names = list(fuzzy.names)
-    parts: list[tuple[torch.Tensor, ...]] = []
     start = time.perf_counter()
     with Progress(M, f"  simulate {M}×{W}", enabled=progress) as bar:
-        for a in range(0, M, chunk):
+        def one(a: int) -> tuple[torch.Tensor, ...]:
             sub = batch.subset(slice(a, min(M, a + chunk)))
             m = len(sub)
             rows = params.repeat(m, 1)  # (m · W, param), maneuver-major
             veh = vehicle.with_overrides(**{nm: rows[:, i].to(torch.float64) for i, nm in enumerate(names)})
             traj = simulate(veh, sub.x0_rows(W).to(dtype), sub.law(W), t.to(dtype), method=method, dtype=dtype)
-            parts.append(_store(traj, m, W, k))
             bar.update(m)
+            return _store(traj, m, W, k)
+
+        starts = list(range(0, M, chunk))
+        parts = [one(a) for a in starts] if map_chunks is None else map_chunks(one, starts)
     states, act, cmd, status = (torch.cat([p[i] for p in parts], 0) for i in range(4))
     n = states.shape[2] - 1
     return ManeuverSet(t=torch.arange(n + 1, dtype=torch.float64) * (k * h), states=states, actuators=act,

@@ -31,7 +31,7 @@ import torch
 import torch.distributed as dist
 
 __all__ = ["DistContext", "DistributedError", "is_distributed", "init_distributed", "get_context", "barrier",
-           "on_rank0", "agree", "broadcast_object", "guarded", "shutdown", "DEFAULT_TIMEOUT_S", "TIMEOUT_ENV"]
+           "on_rank0", "agree", "broadcast_object", "gather_objects", "guarded", "shutdown", "DEFAULT_TIMEOUT_S", "TIMEOUT_ENV"]
 
 TIMEOUT_ENV = "NEUROFUZZY_DIST_TIMEOUT"
 DEFAULT_TIMEOUT_S = 7200.0  # long enough for one rank's share of TMS training while the others wait
@@ -171,6 +171,16 @@ def broadcast_object(ctx: DistContext, obj: Any, what: str, src: int = 0) -> Any
     with guarded(ctx, f"broadcast of {what}"):
         dist.broadcast_object_list(box, src=src, device=ctx.device if ctx.backend == "nccl" else None)
     return box[0]
+
+
+def gather_objects(ctx: DistContext, obj: Any, what: str) -> list[Any]:
+    """Every rank's ``obj``, in rank order, on every rank (pickled; for results and moderate datasets)."""
+    if not ctx.active:
+        return [obj]
+    box: list[Any] = [None] * ctx.world_size
+    with guarded(ctx, f"gathering {what}"):
+        dist.all_gather_object(box, obj)
+    return box
 
 
 def _rebuild(kind: str, message: str) -> BaseException:

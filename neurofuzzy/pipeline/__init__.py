@@ -1,16 +1,15 @@
-"""The pipeline behind ``neurofuzzy run``.
+"""The pipeline behind ``neurofuzzy run``: the model of the controlled vehicle over a maneuver library.
 
-- A config with a ``[library]`` section (the built-in default) identifies the model of the controlled vehicle over
-  a maneuver library: ``run_control(ControlRunConfig.from_toml(), out_dir)`` (:mod:`neurofuzzy.pipeline.control`).
-- A single-maneuver config (``extends = "single_maneuver"``): ``run_pipeline(RunConfig.from_toml(path), out_dir)``.
+    from neurofuzzy.pipeline import RunConfig, run_pipeline
+    result = run_pipeline(RunConfig.from_toml(), "out/run")      # the built-in default; or from_toml("my.toml")
+
+One list of stages (:data:`~neurofuzzy.pipeline.orchestrator.STAGES`: simulate → tms → proximity → infosets →
+export → report), each a module of this package with ``run``/``load``, run by one orchestrator in one process or
+on the ranks of ``torchrun -m neurofuzzy run``.
 """
 
-from neurofuzzy.pipeline.config import (InfosetsConfig, ReportConfig, RunConfig, default_config_path,
-                                        single_maneuver_config_path)
-from neurofuzzy.pipeline.control import ControlRunResult, run_control
-from neurofuzzy.pipeline.control_config import ControlRunConfig
-from neurofuzzy.pipeline.outputs import OUTPUT_FILES
-from neurofuzzy.pipeline.run import RunResult, run_pipeline
+from neurofuzzy.pipeline.config import RunConfig, default_config_path
+from neurofuzzy.pipeline.files import RUN_FILES
+from neurofuzzy.pipeline.orchestrator import STAGES, RunResult, run_pipeline
 
-__all__ = ["ControlRunConfig", "run_control", "ControlRunResult", "RunConfig", "InfosetsConfig", "ReportConfig",
-           "default_config_path", "single_maneuver_config_path", "run_pipeline", "RunResult", "OUTPUT_FILES"]
+__all__ = ["RunConfig", "run_pipeline", "RunResult", "STAGES", "RUN_FILES", "default_config_path"]

@@ -1,6 +1,8 @@
-"""The configuration of a run that identifies the model of the *controlled* vehicle over a maneuver library.
+"""The configuration of ``neurofuzzy run``: the model of the *controlled* vehicle over a maneuver library.
 
-A run config with a ``[library]`` section (the built-in default has one) is read by :class:`ControlRunConfig`::
+One TOML file, validated before any work (the built-in default is ``neurofuzzy/pipeline/default.toml``)::
+
+    extends = "default"                # optional: start from another config (a file, or "default": the built-in)
 
     [vehicle] [fuzzy] [sampling]       # as neurofuzzy.data.SimulationConfig: the vehicle, p̃ and the grid S_p
     [simulation]  duration = 60.0, step = 0.02, method = "rk4", dtype = "float64"
@@ -31,9 +33,9 @@ from neurofuzzy.data.checks import check_keys, check_table, choice, integer, rea
 from neurofuzzy.data.config import SimulationConfig
 from neurofuzzy.dynamics import STATE_NAMES
 from neurofuzzy.dynamics.library import KINDS, Envelope
+from neurofuzzy.utils import read_toml
 
-__all__ = ["LibraryConfig", "ControlTubeConfig", "ControlTMSConfig", "ControlReportConfig", "ControlRunConfig",
-           "is_control_config"]
+__all__ = ["RunConfig", "LibraryConfig", "TubeConfig", "TMSConfig", "ReportConfig", "default_config_path"]
 
 BASELINES = ("arx", "mlp")
 
@@ -82,7 +84,7 @@ class LibraryConfig:
 
 
 @dataclass(frozen=True)
-class ControlTubeConfig:
+class TubeConfig:
     """D_add of eq. 7 per maneuver: the spread rule ε_add,i = max((k d_i)², floor), or ``tolerances``: the
     admissible error of every state in physical units (m, rad, m/s, rad/s), ε_add,i = tolerance_i²."""
 
@@ -111,7 +113,7 @@ class ControlTubeConfig:
 
 
 @dataclass(frozen=True)
-class ControlTMSConfig:
+class TMSConfig:
     """The candidates (rule counts of the physics-structured fuzzy model) and how they are identified."""
 
     rules: tuple[int, ...] = (1, 2, 4)
@@ -167,7 +169,7 @@ class ControlTMSConfig:
 
 
 @dataclass(frozen=True)
-class ControlReportConfig:
+class ReportConfig:
     states: tuple[str, ...] = ("z", "theta", "psi", "u")
     alphas: tuple[float, ...] = (0.0, 0.5, 1.0)
 
@@ -197,16 +199,55 @@ def _section(cls, d: Any, name: str):
 _SIM_KEYS = ("description", "vehicle", "fuzzy", "sampling", "simulation")
 
 
+def default_config_path() -> Path:
+    """The built-in default of ``neurofuzzy run`` (REMUS 100, fuzzy coefficients, a maneuver library), shipped
+    inside the package."""
+    return Path(__file__).resolve().parent / "default.toml"
+
+
+def _merge(base: dict, over: Mapping[str, Any]) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
+    """The TOML at ``path`` with its ``extends`` chain resolved, and the folder relative paths are read from (the
+    first file that names a vehicle file, else the file itself)."""
+    if path.resolve() in seen:
+        raise ValueError(f"extends: {path} extends itself (a cycle)")
+    data = read_toml(path)
+    parent = data.pop("extends", None)
+    if parent is None:
+        return data, path.parent
+    if parent == "single_maneuver":
+        raise ValueError("extends: the single-maneuver pipeline was retired (a model of one maneuver is a curve "
+                         "fit); use extends = \"default\" and describe the maneuvers of each split in [library]")
+    if not isinstance(parent, str) or not parent:
+        raise ValueError(f"extends: expected a file name or \"default\", got {parent!r}")
+    base_path = default_config_path() if parent == "default" else (path.parent / parent)
+    if not base_path.is_file():
+        raise ValueError(f"extends: no such config file {base_path}")
+    base, base_dir = _read_with_extends(base_path, seen + (path.resolve(),))
+    if "file" in data.get("vehicle", {}):
+        base_dir = path.parent
+    if "vehicle" in data and ("preset" in data["vehicle"] or "file" in data["vehicle"]):
+        base.get("vehicle", {}).pop("preset", None)  # a variant's vehicle replaces the base's, not adds to it
+        base.get("vehicle", {}).pop("file", None)
+    return _merge(base, data), base_dir
+
+
 @dataclass(frozen=True)
-class ControlRunConfig:
+class RunConfig:
     """Everything a maneuver-library run needs (see the module docstring)."""
 
     simulation: SimulationConfig
     envelope: Envelope
     library: LibraryConfig
-    tube: ControlTubeConfig = field(default_factory=ControlTubeConfig)
-    tms: ControlTMSConfig = field(default_factory=ControlTMSConfig)
-    report: ControlReportConfig = field(default_factory=ControlReportConfig)
+    tube: TubeConfig = field(default_factory=TubeConfig)
+    tms: TMSConfig = field(default_factory=TMSConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
 
     def __post_init__(self) -> None:
         step = self.simulation.simulation.step
@@ -222,11 +263,14 @@ class ControlRunConfig:
             raise ValueError(f"tms.dt: {self.tms.dt} s is longer than simulation.duration")
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None = None) -> "ControlRunConfig":
+    def from_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None = None) -> "RunConfig":
         check_table(d, "config")
-        check_keys(d, _SIM_KEYS + ("envelope", "library", "tube", "tms", "report"), "")
         if "library" not in d:
-            raise ValueError("library: missing section [library] (the maneuvers of each split)")
+            hint = (" (a single-maneuver config: that pipeline was retired, since a model of one maneuver is a curve "
+                    "fit; start from `extends = \"default\"` and describe the maneuvers of each split in [library])"
+                    if "maneuver" in d or "holdout" in d or "infosets" in d else "")
+            raise ValueError("library: missing section [library] (the maneuvers of each split)" + hint)
+        check_keys(d, _SIM_KEYS + ("envelope", "library", "tube", "tms", "report"), "")
         sim = SimulationConfig.from_dict({k: v for k, v in d.items() if k in _SIM_KEYS}, base_dir=base_dir)
         env = d.get("envelope", {})
         check_table(env, "envelope")
@@ -235,16 +279,19 @@ class ControlRunConfig:
         except (TypeError, ValueError) as exc:
             raise ValueError(f"envelope: {exc}") from None
         return cls(simulation=sim, envelope=envelope, library=_section(LibraryConfig, d["library"], "library"),
-                   tube=_section(ControlTubeConfig, d.get("tube", {}), "tube"),
-                   tms=_section(ControlTMSConfig, d.get("tms", {}), "tms"),
-                   report=_section(ControlReportConfig, d.get("report", {}), "report"))
+                   tube=_section(TubeConfig, d.get("tube", {}), "tube"),
+                   tms=_section(TMSConfig, d.get("tms", {}), "tms"),
+                   report=_section(ReportConfig, d.get("report", {}), "report"))
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike | None = None) -> "ControlRunConfig":
+    def from_toml(cls, path: str | os.PathLike | None = None) -> "RunConfig":
         """Read ``path`` (the built-in default when None), ``extends`` resolved; errors name the file and key."""
-        from neurofuzzy.pipeline.config import default_config_path, read_config
-
-        return read_config(cls, path, default_config_path())
+        path = Path(path) if path is not None else default_config_path()
+        try:
+            data, base_dir = _read_with_extends(path, ())
+            return cls.from_dict(data, base_dir=base_dir)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
 
     def to_dict(self) -> dict:
         sim = self.simulation.to_dict()
@@ -252,18 +299,12 @@ class ControlRunConfig:
         return {**sim, "envelope": self.envelope.to_dict(), "library": self.library.to_dict(),
                 "tube": self.tube.to_dict(), "tms": self.tms.to_dict(), "report": self.report.to_dict()}
 
+    def to_toml(self, path: str | os.PathLike) -> Path:
+        """Write the config as TOML (``from_toml`` reads it back to the same fingerprint)."""
+        from neurofuzzy.utils import write_toml
+
+        return write_toml(self.to_dict(), path)
+
     def fingerprint(self) -> str:
         blob = json.dumps(self.to_dict(), sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
-
-
-def is_control_config(path: str | os.PathLike | None) -> bool:
-    """True when the config (its ``extends`` chain resolved) has a ``[library]`` section."""
-    from neurofuzzy.pipeline.config import _read_with_extends, default_config_path
-
-    path = Path(path) if path is not None else default_config_path()
-    try:
-        data, _ = _read_with_extends(path, ())
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
-    return "library" in data

@@ -41,16 +41,28 @@ class RunRecord:
                 raise ValueError(f"{self.path.parent}: holds an earlier run; pass --resume to continue it, "
                                  f"or choose an empty --out")
         self.config = config
+        self.times: dict[str, float] = {}
+        self._pending: dict[str, dict] = {}
         self._write()
 
     def done(self, stage: str) -> bool:
         return stage in self.stages
 
+    def note(self, stage: str, **info: Any) -> None:
+        """Facts about ``stage`` to record with it when it is marked done."""
+        self._pending.setdefault(stage, {}).update(info)
+
     def mark(self, stage: str, **info: Any) -> None:
-        self.stages[stage] = info
+        """``stage`` is done (its files are written)."""
+        self.stages[stage] = {**self._pending.pop(stage, {}), **info}
+        self._write()
+
+    def mark_times(self, seconds: dict[str, float]) -> None:
+        """The wall time of each stage in the last (or resumed) session."""
+        self.times = dict(seconds)
         self._write()
 
     def _write(self) -> None:
         blob = {"format": RECORD_FORMAT, "fingerprint": self.fingerprint, "stages": self.stages,
-                "config": self.config}
+                "seconds": getattr(self, "times", {}), "config": self.config}
         atomic_write_bytes(self.path, json.dumps(blob, indent=1, default=str).encode())

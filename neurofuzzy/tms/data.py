@@ -15,12 +15,12 @@ semi-axes of the tube are √ε_add (the paper's d_i^add are *squared* half-widt
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from dataclasses import dataclass, replace
+from typing import Sequence
 
 import torch
 
-__all__ = ["TrajectoryData", "TubeSpec", "from_interval_dataset", "triangular_membership"]
+__all__ = ["TrajectoryData"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,101 +99,3 @@ class TrajectoryData:
         m = None if self.membership is None else self.membership[idx]
         return replace(self, states=self.states[idx], controls=self.controls[idx], params=self.params[idx],
                        membership=m, nominal_index=None)
-
-
-@dataclass(frozen=True, eq=False)
-class TubeSpec:
-    """The tube of eq. 7: central axis x*(τ) on the data's time grid and the diagonal ε_add of D_add."""
-
-    axis: torch.Tensor
-    eps_add: torch.Tensor
-    state_names: tuple[str, ...] = field(default=())
-
-    def __post_init__(self) -> None:
-        if self.axis.dim() != 2:
-            raise ValueError(f"tube axis must be (time, state), got shape {tuple(self.axis.shape)}")
-        if tuple(self.eps_add.shape) != (self.axis.shape[1],):
-            raise ValueError(f"eps_add must have shape ({self.axis.shape[1]},), got {tuple(self.eps_add.shape)}")
-        if not bool((self.eps_add > 0).all()) or not bool(torch.isfinite(self.eps_add).all()):
-            raise ValueError(f"every eps_add entry must be finite and > 0 (D_add must be positive definite), "
-                             f"got {self.eps_add.tolist()}")
-
-    @classmethod
-    def from_any(cls, tube: Any) -> "TubeSpec":
-        """Accept a TubeSpec or any object with ``axis`` (time, state) and ``eps_add`` (state,) attributes."""
-        if isinstance(tube, cls):
-            return tube
-        try:
-            axis, eps = tube.axis, tube.eps_add
-        except AttributeError:
-            raise TypeError(f"a tube needs .axis (time, state) and .eps_add (state,); got {type(tube).__name__}") \
-                from None
-        axis = torch.as_tensor(axis)
-        return cls(axis=axis, eps_add=torch.as_tensor(eps_add_like(eps), dtype=axis.dtype))
-
-    def to(self, dtype: torch.dtype) -> "TubeSpec":
-        return replace(self, axis=self.axis.to(dtype), eps_add=self.eps_add.to(dtype))
-
-    @classmethod
-    def from_spread(cls, data: "TrajectoryData", factor: float = 1.5, floor: float = 1e-4,
-                    axis: torch.Tensor | None = None) -> "TubeSpec":
-        """The tube around the nominal trajectory sized by the cloud: ε_add,i = max((k · d_i)², floor), with
-        d_i = max_{w,τ} |x^w_i(τ) − x*_i(τ)| the largest deviation of state i from the axis over the data.
-
-        ``axis`` defaults to the trajectory at ``data.nominal_index``. With k > 1 every trajectory of the cloud lies
-        inside the tube in each coordinate separately (the paper's D_add is a design choice; this one makes the
-        tube as wide as the inclusion plus a margin).
-        """
-        if not factor > 0 or not floor > 0:
-            raise ValueError(f"tube spread factor and floor must be > 0, got factor={factor}, floor={floor}")
-        if axis is None:
-            if data.nominal_index is None:
-                raise ValueError("the data has no nominal_index: pass the tube axis x*(τ) explicitly")
-            axis = data.states[data.nominal_index]
-        spread = (data.states - axis).abs().amax(dim=(0, 1))  # (state,)
-        return cls(axis=axis, eps_add=(factor * spread).square().clamp_min(floor), state_names=data.state_names)
-
-
-def eps_add_like(eps: Any) -> torch.Tensor:
-    return torch.as_tensor(eps).reshape(-1)
-
-
-def triangular_membership(params: torch.Tensor, lower: torch.Tensor, nominal: torch.Tensor,
-                          upper: torch.Tensor) -> torch.Tensor:
-    """μ(p) = min_i μ_i(p_i) for triangular numbers ⟨p', p0, p''⟩ (:mod:`neurofuzzy.fuzzy.membership` per
-    component).
-
-    Shape: params (batch, param); lower/nominal/upper (param,) -> (batch,)
-    """
-    from neurofuzzy.fuzzy.membership import triangular_membership as component
-
-    mu = component(params, lower, nominal, upper)  # (batch, param)
-    return mu.amin(dim=1) if mu.shape[1] else torch.ones(params.shape[0], dtype=params.dtype)
-
-
-def from_interval_dataset(ds: Any, *, controls: str = "commands", dtype: torch.dtype = torch.float64
-                          ) -> TrajectoryData:
-    """Build :class:`TrajectoryData` from a ``neurofuzzy.data`` interval dataset.
-
-    ``controls`` picks ``ds.commands`` (what a controller sends, the default) or ``ds.actuators`` (actual
-    rudder/stern/propeller states). The membership of each parameter vector is taken from
-    ``ds.params.membership`` when present, else computed from ``ds.fuzzy``.
-    """
-    if controls not in ("commands", "actuators"):
-        raise ValueError(f"controls must be 'commands' or 'actuators', got {controls!r}")
-    u = torch.as_tensor(getattr(ds, controls))
-    pset = ds.params
-    values = torch.as_tensor(getattr(pset, "values", pset))
-    membership = getattr(pset, "membership", None)
-    if membership is None and getattr(ds, "fuzzy", None) is not None:
-        fv = ds.fuzzy
-        membership = triangular_membership(values.to(dtype), *(torch.as_tensor(v, dtype=dtype)
-                                                               for v in (fv.lower, fv.nominal, fv.upper)))
-    return TrajectoryData(
-        t=torch.as_tensor(ds.t, dtype=dtype), states=torch.as_tensor(ds.states, dtype=dtype),
-        controls=u.to(dtype), params=values.to(dtype),
-        state_names=tuple(getattr(ds, "state_names", ()) or ()),
-        control_names=tuple(getattr(ds, "control_names", ()) or ()),
-        param_names=tuple(getattr(pset, "names", ()) or ()),
-        membership=None if membership is None else torch.as_tensor(membership, dtype=dtype),
-        nominal_index=getattr(ds, "nominal_index", None))

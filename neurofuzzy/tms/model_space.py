@@ -24,7 +24,7 @@ import torch
 
 from neurofuzzy.tms.physics_fit import fit_physics_model
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, model_config
-from neurofuzzy.tms.scores import Split, score_model, score_predictions
+from neurofuzzy.tms.scores import Splits, score_model, score_predictions
 from neurofuzzy.tms.selection import SPLITS, CandidateResult, is_adequate, select
 from neurofuzzy.tms.tube_penalty import polish_physics_model
 
@@ -33,13 +33,14 @@ __all__ = ["ModelSpaceResult", "run_model_space", "RESULT_KIND"]
 RESULT_KIND = "neurofuzzy.tms.control_candidate"
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class ModelSpaceResult:
-    results: list[CandidateResult]
+    """Every candidate's and baseline's :class:`CandidateResult` in complexity order (candidates first), the fitted
+    models by name, and which candidate the complexity principle selected."""
+
+    results: tuple[CandidateResult, ...]
     models: dict[str, Any] = field(default_factory=dict)  # name -> fitted model (baselines with a model too)
     selected_index: int | None = None
-    proximity: dict | None = None  # eq. 8 for the selected model (neurofuzzy.pipeline.control_proximity)
-    infosets: dict | None = None  # its information sets against the inclusion's (InfosetAgreement.to_json())
     test_predictions: dict[str, torch.Tensor] = field(default_factory=dict)  # candidates fitted in this process
 
     @property
@@ -56,21 +57,8 @@ def _say(echo, line: str) -> None:
         echo(line)
 
 
-def _scores(rollout: Callable, splits: dict[str, Split], dtype: torch.dtype) -> dict:
+def _scores(rollout: Callable, splits: Splits, dtype: torch.dtype) -> dict:
     return {name: score_model(rollout, splits[name], dtype=dtype) for name in SPLITS}
-
-
-def _cached(path: Path, fingerprint: str, build: Callable[[], tuple[CandidateResult, Any]], loader: Callable
-            ) -> tuple[CandidateResult, Any]:
-    from neurofuzzy.train import load_checkpoint, save_checkpoint
-
-    if path.exists():
-        ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=fingerprint)
-        return CandidateResult.from_json(ck["result"]), (loader(ck["model"]) if ck.get("model") else None)
-    result, model = build()
-    payload = {"result": result.to_json(), "model": None if model is None else model.checkpoint_payload()}
-    save_checkpoint(path, payload, kind=RESULT_KIND, fingerprint=fingerprint)
-    return result, model
 
 
 def _line(r: CandidateResult, eps_star: float) -> str:
@@ -79,50 +67,63 @@ def _line(r: CandidateResult, eps_star: float) -> str:
     return f"  {r.name:<15s} {r.parameters:>6d} parameters  ε-level: {eps}  ({tag})"
 
 
-def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoint_dir: Path | None,
-                    log_dir: Path | None, echo=None) -> ModelSpaceResult:
-    """Fit and score every candidate and baseline; select by the complexity principle (:mod:`..selection`)."""
-    from neurofuzzy.train import TensorBoardLogger
+class _Local:
+    world_size = 1
 
-    tms, eps_star = cfg.tms, float(cfg.tms.epsilon_star)
-    fp = cfg.fingerprint()
-    fz = train_set.fuzzy
-    base = dict(vehicle=train_set.vehicle, names=fz["names"], lower=fz["lower"], nominal=fz["nominal"],
-                upper=fz["upper"], dt=tms.dt, substeps=tms.substeps, premise_states=tms.premise_states,
-                knots=tms.knots)
-    ckdir = None if checkpoint_dir is None else Path(checkpoint_dir)
-    if ckdir is not None:
-        ckdir.mkdir(parents=True, exist_ok=True)
-    dtype = getattr(torch, tms.dtype)
-    # identification in float64; the rollouts (and the exported model) in ``dtype``, judged against the float64 truth
-    train = splits["train"]
-    fit_data = train.data.subset(torch.nonzero(train.ok).flatten())  # failed trajectories are frozen: left out
-    out = ModelSpaceResult(results=[])
+    def map(self, fn, items, what):
+        return [fn(x) for x in items]
 
-    def keep(path_name: str, build, loader=PhysicsFuzzyModel.from_payload):
-        cached = ckdir is not None and (ckdir / f"{path_name}.pt").exists()
-        if ckdir is None:
-            result, model = build()
-        else:
-            result, model = _cached(ckdir / f"{path_name}.pt", fp, build, loader)
-        out.results.append(result)
-        if model is not None:
-            out.models[result.name] = model
-        _say(echo, _line(result, eps_star))
-        if cached:  # logged when it was built: a resumed run adds no second copy of its events
-            return result, model
-        logger = TensorBoardLogger(None if log_dir is None else Path(log_dir) / path_name)
+
+@dataclass(frozen=True, eq=False)
+class _Job:
+    """What every candidate's and baseline's fit needs (sent to whichever rank computes it)."""
+
+    cfg: Any
+    base: dict
+    fit_data: Any
+    splits: Splits
+    checkpoint_dir: Path | None
+    log_dir: Path | None
+    ship: bool  # results cross ranks: send the model's payload, not the module, and no predictions
+    echo: Any = None  # each result's line as soon as it is known (one process only)
+
+    def keep(self, path_name: str, build: Callable, loader: Callable = PhysicsFuzzyModel.from_payload
+             ) -> tuple[CandidateResult, Any, Any, bool]:
+        """(result, model or its payload, test predictions or None, cached) of one entry, from its checkpoint when
+        one exists (a resumed run), else built, written and logged to TensorBoard."""
+        from neurofuzzy.train import TensorBoardLogger, load_checkpoint, save_checkpoint
+
+        path = None if self.checkpoint_dir is None else self.checkpoint_dir / f"{path_name}.pt"
+        fp = self.cfg.fingerprint()
+        kept: list = []
+        if path is not None and path.exists():
+            ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=fp)
+            result, payload = CandidateResult.from_json(ck["result"]), ck.get("model")
+            model = payload if (self.ship or not payload) else loader(payload)
+            _say(self.echo, _line(result, float(self.cfg.tms.epsilon_star)))
+            return result, (model or None), None, True
+        result, model = build(kept)
+        payload = None if model is None else model.checkpoint_payload()
+        if path is not None:
+            save_checkpoint(path, {"result": result.to_json(), "model": payload}, kind=RESULT_KIND, fingerprint=fp)
+        logger = TensorBoardLogger(None if self.log_dir is None else Path(self.log_dir) / path_name)
         logger.scalars({f"epsilon/{s}": result.epsilon(s) for s in SPLITS}, 0)
         logger.hparams({"name": result.name, "rules": result.rules or 0, "parameters": result.parameters},
                        {f"epsilon_{s}": result.epsilon(s) for s in SPLITS})
         logger.close()
-        return result, model
+        _say(self.echo, _line(result, float(self.cfg.tms.epsilon_star)))
+        if self.ship:
+            return result, payload, None, False
+        return result, model, (kept[0] if kept else None), False
 
-    for c in tms.rules:
-        def build(c=c):
-            model = PhysicsFuzzyModel(model_config(**base, n_rules=c))
+    def candidate(self, c: int):
+        tms, eps_star, splits = self.cfg.tms, float(self.cfg.tms.epsilon_star), self.splits
+        dtype = getattr(torch, tms.dtype)
+
+        def build(kept: list):
+            model = PhysicsFuzzyModel(model_config(**self.base, n_rules=c))
             t0 = time.perf_counter()
-            left = fit_physics_model(model, fit_data, ridge=tms.ridge, max_samples=tms.max_samples,
+            left = fit_physics_model(model, self.fit_data, ridge=tms.ridge, max_samples=tms.max_samples,
                                      seed=tms.seed, init=tms.rule_init)
             message = f"force residual left by the rules: {left:.3f} of the secants' (1 = the rules add nothing)"
             model = model.to(dtype)  # as its checkpoint reloads it (from_payload builds the physics in ``dtype``)
@@ -139,40 +140,78 @@ def run_model_space(cfg: Any, train_set: Any, splits: dict[str, Split], checkpoi
             else:
                 message += ("; eq. 7 penalty inactive (every training state lies in the ε* tube around its "
                             "prediction): no polish")
-            kept: list = []
             scores.update({s: score_model(model.rollout, splits[s], dtype=dtype, keep=kept if s == "test" else None)
                            for s in SPLITS if s != "train"})
-            out.test_predictions[f"C={c}"] = kept[0]
             ok = is_adequate(scores, eps_star)
             return CandidateResult(name=f"C={c}", kind="candidate", rules=c, parameters=model.num_parameters(),
                                    scores=scores, adequate=ok, status="adequate" if ok else "inadequate",
                                    fit_s=round(fit_s, 3), eval_s=round(time.perf_counter() - t0, 3),
                                    message=message), model
-        keep(f"candidate_C{c}", build)
-    out.selected_index = select(out.results)
+        return self.keep(f"candidate_C{c}", build)
 
-    def nominal():
-        t0 = time.perf_counter()
-        scores = {s: score_predictions(splits[s].nominal_rows(), splits[s]) for s in SPLITS}
-        return CandidateResult(name="nominal ODE", kind="baseline", rules=None, parameters=0, scores=scores,
-                               status="baseline", eval_s=round(time.perf_counter() - t0, 3),
-                               message="the vehicle simulated at p0 whatever p is"), None
+    def baseline(self, item: tuple[str, int]):
+        name, n_parameters = item
+        splits, tms = self.splits, self.cfg.tms
+        dtype = getattr(torch, tms.dtype)
+        if name == "nominal":
+            def build(kept):
+                t0 = time.perf_counter()
+                scores = {s: score_predictions(splits[s].nominal_rows(), splits[s]) for s in SPLITS}
+                return CandidateResult(name="nominal ODE", kind="baseline", rules=None, parameters=0, scores=scores,
+                                       status="baseline", eval_s=round(time.perf_counter() - t0, 3),
+                                       message="the vehicle simulated at p0 whatever p is"), None
+            return self.keep("baseline_nominal", build)
+        if name == "secant":
+            def build(kept):
+                model = PhysicsFuzzyModel(model_config(**self.base, n_rules=1), dtype=dtype)  # consequents 0: g = 0
+                t0 = time.perf_counter()
+                scores = _scores(model.rollout, splits, dtype)
+                return CandidateResult(name="secant physics", kind="baseline", rules=0, parameters=0, scores=scores,
+                                       status="baseline", eval_s=round(time.perf_counter() - t0, 3),
+                                       message="the candidates' structure without rules (g = 0)"), None
+            return self.keep("baseline_secant", build)
+        return self.keep(f"baseline_{name}", lambda kept: _baseline(name, self.fit_data, splits, n_parameters, tms),
+                         loader=_baseline_loader)
 
-    def secant():
-        model = PhysicsFuzzyModel(model_config(**base, n_rules=1), dtype=dtype)  # consequents 0: g = 0
-        t0 = time.perf_counter()
-        scores = _scores(model.rollout, splits, dtype)
-        return CandidateResult(name="secant physics", kind="baseline", rules=0, parameters=0, scores=scores,
-                               status="baseline", eval_s=round(time.perf_counter() - t0, 3),
-                               message="the candidates' structure without rules (g = 0)"), None
 
-    keep("baseline_nominal", nominal)
-    keep("baseline_secant", secant)
-    ref = out.selected if out.selected is not None else out.results[0]
-    for name in tms.baselines:
-        keep(f"baseline_{name}", lambda name=name: _baseline(name, fit_data, splits, ref.parameters, tms),
-             loader=_baseline_loader)
-    return out
+def run_model_space(cfg: Any, train_set: Any, splits: Splits, checkpoint_dir: Path | None, log_dir: Path | None,
+                    echo=None, executor: Any = None) -> ModelSpaceResult:
+    """Fit and score every candidate and baseline; select by the complexity principle (:mod:`..selection`).
+
+    ``executor`` (:mod:`neurofuzzy.pipeline.executor`; default: this process) spreads the candidates, then the
+    baselines, over its ranks; every rank returns the same result (the models rebuilt from their payloads)."""
+    tms, eps_star = cfg.tms, float(cfg.tms.epsilon_star)
+    executor = executor or _Local()
+    fz = train_set.fuzzy
+    base = dict(vehicle=train_set.vehicle, names=fz["names"], lower=fz["lower"], nominal=fz["nominal"],
+                upper=fz["upper"], dt=tms.dt, substeps=tms.substeps, premise_states=tms.premise_states,
+                knots=tms.knots)
+    ckdir = None if checkpoint_dir is None else Path(checkpoint_dir)
+    if ckdir is not None:
+        ckdir.mkdir(parents=True, exist_ok=True)
+    # identification in float64; the rollouts (and the exported model) in ``dtype``, judged against the float64 truth
+    train = splits["train"]
+    fit_data = train.data.subset(torch.nonzero(train.ok).flatten())  # failed trajectories are frozen: left out
+    job = _Job(cfg=cfg, base=base, fit_data=fit_data, splits=splits, checkpoint_dir=ckdir, log_dir=log_dir,
+               ship=executor.world_size > 1, echo=None if executor.world_size > 1 else echo)
+    entries = list(executor.map(job.candidate, list(tms.rules), "the TMS candidates"))
+    results = [e[0] for e in entries]
+    selected = select(results)
+    ref = results[selected] if selected is not None else results[0]
+    names = ["nominal", "secant", *tms.baselines]
+    entries += executor.map(job.baseline, [(n, ref.parameters) for n in names], "the baselines")
+    models, predictions = {}, {}
+    for (result, model, pred, _), kind in zip(entries, ["candidate"] * len(tms.rules) + names):
+        if model is not None:
+            if job.ship:  # a payload from whichever rank built it
+                model = PhysicsFuzzyModel.from_payload(model) if kind == "candidate" else _baseline_loader(model)
+            models[result.name] = model
+        if pred is not None:
+            predictions[result.name] = pred
+        if job.ship:
+            _say(echo, _line(result, eps_star))
+    return ModelSpaceResult(results=tuple(e[0] for e in entries), models=models, selected_index=selected,
+                            test_predictions=predictions)
 
 
 def _baseline_loader(payload: dict) -> Any:
@@ -184,7 +223,7 @@ def _baseline_loader(payload: dict) -> Any:
     return cls.from_payload(payload)
 
 
-def _baseline(name: str, data: Any, splits: dict[str, Split], n_parameters: int, tms: Any):
+def _baseline(name: str, data: Any, splits: Splits, n_parameters: int, tms: Any):
     """Fit baseline ``name`` on ``data`` (the ok training trajectories, float64) and score it on every split."""
     from neurofuzzy.tms import baselines
 

@@ -8,26 +8,24 @@ read as "at every time") is r(p) = max_τ (x̂(τ; p) − x(τ; p))ᵀ D_add⁻�
 
 whose α-cut is [min, max] of r over the α-cut of p̃ (r continuous, α-cuts connected).
 :func:`proximity_by_extension` computes those ranges by searching each α-cut box (what the maneuver-library run
-reports). :func:`fuzzy_proximity` (the single-maneuver pipeline's) only filters given samples: it approximates the
-α-cut by [min, max] of r_w over the samples with μ(p_w) ≥ α, and α-levels that no sample reaches get NaN (for the
-necessity below they take the bound that nesting gives: the max of the last populated cut below them). Adequacy is read off μ_Ẽ as the degrees of the statement "Ẽ ≤ ε*":
+reports; every cut is searched, none is empty). Adequacy is read off μ_Ẽ as the degrees of the statement
+"Ẽ ≤ ε*":
 
     necessity   N = 1 − sup{α : max Ẽ_α > ε*}   (1: within ε* on the whole support; 0: not even at the nominal)
-    possibility Π = sup{α : min Ẽ_α ≤ ε*}   (a cut no sample reaches counts when its nesting bound is ≤ ε*)
+    possibility Π = sup{α : min Ẽ_α ≤ ε*}
 
 evaluated on the given α grid, conservatively (the sup is rounded up to the next grid α).
 
 Shape:
-    distances (batch,), membership (batch,) -> alphas (alpha,), lower (alpha,), upper (alpha,)
+    distance(P (batch, param)) -> (batch,);  alphas, lower, upper (alpha,)
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import torch
 
-__all__ = ["DEFAULT_ALPHAS", "FuzzyProximity", "fuzzy_proximity", "proximity_by_extension", "degrees"]
+__all__ = ["DEFAULT_ALPHAS", "FuzzyProximity", "proximity_by_extension", "degrees"]
 
 DEFAULT_ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
@@ -44,28 +42,10 @@ class FuzzyProximity:
         return {"alphas": list(self.alphas), "lower": list(self.lower), "upper": list(self.upper),
                 "necessity": self.necessity, "possibility": self.possibility}
 
-
-def fuzzy_proximity(distances: torch.Tensor, membership: torch.Tensor | None, epsilon_star: float,
-                    alphas: tuple[float, ...] = DEFAULT_ALPHAS) -> FuzzyProximity:
-    """α-cuts of Ẽ from per-vector distances r_w and memberships μ(p_w); None membership: only α = 0 is known."""
-    if membership is None:
-        membership = torch.zeros_like(distances)
-    if distances.shape != membership.shape:
-        raise ValueError(f"distances {tuple(distances.shape)} and membership {tuple(membership.shape)} differ")
-    alphas = tuple(sorted(float(a) for a in alphas))
-    lo, hi = [], []
-    for a in alphas:
-        sel = distances[membership >= a - 1e-12]
-        lo.append(float(sel.min()) if sel.numel() else float("nan"))
-        hi.append(float(sel.max()) if sel.numel() else float("nan"))
-    # α-cuts are nested, so a cut no sample reaches has max ≤ the max of the last populated cut below it: use that
-    # bound (a cut is certified within ε* only if the bound is)
-    bound, last = [], float("inf")
-    for h in hi:
-        last = h if h == h else last
-        bound.append(last)
-    necessity, possibility = degrees(alphas, lo, bound, epsilon_star)
-    return FuzzyProximity(alphas, tuple(lo), tuple(hi), necessity, possibility)
+    @classmethod
+    def from_dict(cls, d: dict) -> "FuzzyProximity":
+        return cls(tuple(d["alphas"]), tuple(d["lower"]), tuple(d["upper"]), float(d["necessity"]),
+                   float(d["possibility"]))
 
 
 def degrees(alphas: tuple[float, ...], lower: list[float], upper: list[float], epsilon_star: float

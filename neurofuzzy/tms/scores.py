@@ -27,7 +27,7 @@ import torch
 
 from neurofuzzy.tms.data import TrajectoryData
 
-__all__ = ["Split", "SplitScore", "tube_rule", "score_predictions", "score_model"]
+__all__ = ["Split", "Splits", "SplitScore", "tube_rule", "score_predictions", "score_model"]
 
 
 def tube_rule(states: torch.Tensor, ok: torch.Tensor, nominal_index: int, *, factor: float = 1.5,
@@ -73,6 +73,31 @@ class Split:
         M, W = self.n_maneuvers, self.n_vectors
         s = self.data.states.reshape(M, W, *self.data.states.shape[1:])
         return s[:, self.nominal_index: self.nominal_index + 1].expand_as(s).reshape_as(self.data.states)
+
+
+@dataclass(frozen=True, eq=False)
+class Splits:
+    """The four judging sets of a run (see :mod:`neurofuzzy.tms.selection` for their roles); ``splits["test"]``
+    and iteration in that order for convenience."""
+
+    train: Split
+    holdout_vectors: Split
+    validation: Split
+    test: Split
+
+    def __getitem__(self, name: str) -> Split:
+        if name not in self.__dataclass_fields__:
+            raise KeyError(f"no split {name!r}; the splits are {list(self.__dataclass_fields__)}")
+        return getattr(self, name)
+
+    def __iter__(self):
+        return iter(getattr(self, n) for n in self.__dataclass_fields__)
+
+    def items(self) -> tuple[tuple[str, Split], ...]:
+        return tuple((n, getattr(self, n)) for n in self.__dataclass_fields__)
+
+    def values(self) -> tuple[Split, ...]:
+        return tuple(self)
 
 
 @dataclass(frozen=True)

@@ -1,19 +1,20 @@
-"""The user's commands under torchrun: `torchrun -m neurofuzzy simulate|infosets|run` (issue 7, the launcher path)."""
+"""The user's commands under torchrun: `torchrun -m neurofuzzy simulate|infosets` (the launcher path; `run` is in
+test_torchrun.py)."""
 
-import json
 
 import torch
 
 from neurofuzzy.data import load_dataset
 from neurofuzzy.infosets import load_infosets
-from neurofuzzy.tms.experiment import SIMULATION_SECTIONS
-from neurofuzzy.utils import read_toml, write_toml
-from tests.distributed.test_torchrun import CONFIG, single, torchrun
+from neurofuzzy.utils import write_toml
+from tests.distributed.test_torchrun import single, torchrun
+
+SIM = {"vehicle": {"preset": "remus100"}, "fuzzy": {"C_d": {"spread": 0.15}, "CL_delta_r": {"spread": 0.1}},
+       "sampling": {"method": "grid", "points": 3}, "simulation": {"duration": 5.0, "step": 0.05}}
 
 
 def test_simulate_and_infosets_commands_under_torchrun_equal_one_process(tmp_path):
-    sim = {k: v for k, v in read_toml(CONFIG).items() if k in SIMULATION_SECTIONS}
-    cfg = write_toml(sim, tmp_path / "sim.toml")
+    cfg = write_toml(SIM, tmp_path / "sim.toml")
     one, two = tmp_path / "one.pt", tmp_path / "two.pt"
     proc, _ = torchrun("-m", "neurofuzzy", "simulate", cfg, "--out", two, "--quiet", done=two)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -26,14 +27,3 @@ def test_simulate_and_infosets_commands_under_torchrun_equal_one_process(tmp_pat
     single("-m", "neurofuzzy", "infosets", one, "--quiet")
     ea, eb = load_infosets(tmp_path / "one.infosets.pt").ellipsoids, load_infosets(tmp_path / "two.infosets.pt").ellipsoids
     assert torch.allclose(ea.shape, eb.shape, rtol=0, atol=1e-12)
-
-
-def test_run_command_under_torchrun_selects_as_one_process(tmp_path):
-    proc, _ = torchrun("-m", "neurofuzzy", "run", CONFIG, "--out", tmp_path / "two", "--quiet",
-                       done=tmp_path / "two" / "summary.json")
-    assert proc.returncode in (0, 1), proc.stderr[-3000:]
-    single("-m", "neurofuzzy", "run", CONFIG, "--out", tmp_path / "one", "--quiet")
-    a = json.loads((tmp_path / "one" / "summary.json").read_text())
-    b = json.loads((tmp_path / "two" / "summary.json").read_text())
-    assert (a["selected"] or {}).get("rules") == (b["selected"] or {}).get("rules")
-    assert a["selected"]["epsilon_level"] == b["selected"]["epsilon_level"]

@@ -1,4 +1,4 @@
-"""Bad run configs fail at start with one clear line naming the key (issue 6, item 4)."""
+"""Bad run configs fail at start with one clear line naming the key, and the built-in default round-trips."""
 
 import copy
 import re
@@ -6,12 +6,12 @@ import re
 import pytest
 
 from neurofuzzy.cli import main
-from neurofuzzy.pipeline import RunConfig, single_maneuver_config_path
+from neurofuzzy.pipeline import RunConfig, default_config_path
 from neurofuzzy.utils import read_toml, write_toml
 
 
 def _base() -> dict:
-    return read_toml(single_maneuver_config_path())
+    return read_toml(default_config_path())
 
 
 def test_default_config_reads_and_round_trips(tmp_path):
@@ -32,13 +32,11 @@ def test_default_config_reads_and_round_trips(tmp_path):
     (lambda d: d["tms"].update(colour="red"), "tms.*colour"),
     (lambda d: d["tms"].update(premise_states=["depth"]), "tms.premise_states"),
     (lambda d: d["tms"].update(dt=0.03), "tms.dt"),
-    (lambda d: d.setdefault("holdout", {}).update(n=0), "holdout.n"),
-    (lambda d: d.setdefault("holdout", {}).update(method="grid"), "holdout.method"),
-    (lambda d: d.setdefault("holdout", {}).update(nn=3), "holdout.*nn"),
     (lambda d: d.setdefault("tube", {}).update(spread_factor=-1.0), "tube.spread_factor"),
-    (lambda d: d.setdefault("tube", {}).update(eps_add={"z": 0.0}), "tube.eps_add.z"),
-    (lambda d: d.setdefault("infosets", {}).update(method="boxes"), "infosets.method"),
-    (lambda d: d.setdefault("infosets", {}).update(every=0.031), "infosets.every"),
+    (lambda d: d.setdefault("tube", {}).update(tolerances={"z": 0.1}), "tube.tolerances"),
+    (lambda d: d["library"].update(holdout_vectors=0), "library.holdout_vectors"),
+    (lambda d: d["library"]["train"].update(loop_the_loop=2), "library.train.loop_the_loop"),
+    (lambda d: d["envelope"].update(rpm=[1500.0, 600.0]), "envelope"),
     (lambda d: d.setdefault("report", {}).update(states=["zz"]), "report.states"),
     (lambda d: d.setdefault("report", {}).update(alphas=[1.5]), "report.alphas"),
     (lambda d: d["simulation"].update(duration=-5.0), "simulation.duration"),

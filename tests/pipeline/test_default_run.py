@@ -17,10 +17,10 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
-    from neurofuzzy.pipeline import ControlRunConfig, run_control
+    from neurofuzzy.pipeline import RunConfig, run_pipeline
 
     out = tmp_path_factory.mktemp("default") / "run"
-    result = run_control(ControlRunConfig.from_toml(), out, progress=False, echo=None)
+    result = run_pipeline(RunConfig.from_toml(), out, progress=False, echo=None)
     return out, result
 
 
@@ -32,15 +32,15 @@ def test_every_claim_reproduces_from_the_run_files(default_run):
 
 
 def test_training_states_lie_in_the_tube_around_the_predictions_at_the_reported_scale(default_run):
-    from neurofuzzy.pipeline.control import make_split
-    from neurofuzzy.pipeline.control_config import ControlRunConfig
+    from neurofuzzy.pipeline.simulate import make_split
+    from neurofuzzy.pipeline import RunConfig
     from neurofuzzy.data.maneuver_set import load_maneuver_set
 
     out, _ = default_run
     summary = json.loads((out / "summary.json").read_text())
     sel = next(r for r in summary["candidates"] if r["name"] == summary["selected"])
     s = sel["scores"]["train"]["epsilon"]
-    split = make_split("train", load_maneuver_set(out / "train.pt"), ControlRunConfig.from_toml())
+    split = make_split("train", load_maneuver_set(out / "train.pt"), RunConfig.from_toml())
     from neurofuzzy.train import load_checkpoint
     from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 

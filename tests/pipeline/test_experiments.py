@@ -15,10 +15,7 @@ RUN_CONFIGS = sorted(p for p in EXP.glob("*.toml") if p.name not in ("simulate_r
 
 @pytest.mark.parametrize("path", RUN_CONFIGS, ids=lambda p: p.stem)
 def test_run_configs_are_valid(path):
-    from neurofuzzy.pipeline import ControlRunConfig
-    from neurofuzzy.pipeline.control_config import is_control_config
-
-    cfg = (ControlRunConfig if is_control_config(path) else RunConfig).from_toml(path)
+    cfg = RunConfig.from_toml(path)
     assert cfg.tms.epsilon_star > 0 and cfg.simulation.description
 
 
@@ -31,10 +28,10 @@ def test_dataset_config_and_vehicle_file_are_valid():
 
 def test_extends_merges_key_by_key(tmp_path):
     base = RunConfig.from_toml()
-    write_toml({"extends": "single_maneuver", "tms": {"train_all": True}, "fuzzy": {"B": {"spread": 0.01}}},
+    write_toml({"extends": "default", "tms": {"rules": [1, 3]}, "fuzzy": {"B": {"spread": 0.01}}},
                tmp_path / "v.toml")
     v = RunConfig.from_toml(tmp_path / "v.toml")
-    assert v.tms.train_all and not base.tms.train_all
+    assert v.tms.rules == (1, 3) and base.tms.rules != (1, 3)
     assert v.tms.epsilon_star == base.tms.epsilon_star  # untouched keys come from the base
     assert list(v.simulation.fuzzy) == list(base.simulation.fuzzy) + ["B"]
 

@@ -1,4 +1,4 @@
-"""`neurofuzzy run` on a maneuver-library config (neurofuzzy.pipeline.control), end to end on a seconds-long run.
+"""`neurofuzzy run` (neurofuzzy.pipeline), end to end on a seconds-long maneuver-library run.
 
 One run of ``tiny_control.toml`` (module fixture) is checked for its files, its selection rule, its claims
 recomputed by an independent script (``experiments/check_run.py``), eq. 7's tube, the exported predictor (in a
@@ -20,8 +20,9 @@ import torch
 
 from neurofuzzy.cli import main as cli_main
 from neurofuzzy.data.maneuver_set import load_maneuver_set
-from neurofuzzy.pipeline.control import CONTROL_FILES, make_split, make_splits, run_control
-from neurofuzzy.pipeline.control_config import ControlRunConfig, is_control_config
+from neurofuzzy.pipeline import RUN_FILES, RunConfig, run_pipeline
+from neurofuzzy.pipeline.report import candidates_of
+from neurofuzzy.pipeline.simulate import make_split, make_splits
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 from neurofuzzy.tms.scores import score_predictions
 from neurofuzzy.tms.selection import SELECTING, SPLITS, CandidateResult
@@ -38,23 +39,23 @@ RPM_OUTSIDE, RUDDER_OUTSIDE = 1525.0, 0.3  # rpm (the envelope stops at 1500), r
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     torch.set_num_threads(1)
-    cfg = ControlRunConfig.from_toml(TINY)
+    cfg = RunConfig.from_toml(TINY)
     out = tmp_path_factory.mktemp("control") / "run"
-    result = run_control(cfg, out, progress=False, echo=None)
-    summary = json.loads((out / CONTROL_FILES["summary"]).read_text())
+    result = run_pipeline(cfg, out, progress=False, echo=None)
+    summary = json.loads((out / RUN_FILES["summary"]).read_text())
     return cfg, out, result, summary
 
 
 @pytest.fixture(scope="module")
 def splits(tiny):
     cfg, out, _, _ = tiny
-    return make_splits({s: load_maneuver_set(out / CONTROL_FILES[s]) for s in SPLITS}, cfg)
+    return make_splits({s: load_maneuver_set(out / RUN_FILES[s]) for s in SPLITS}, cfg)
 
 
 @pytest.fixture(scope="module")
 def selected_model(tiny):
     _, out, _, _ = tiny
-    ck = load_checkpoint(out / CONTROL_FILES["selected"], kind="selected-model")
+    ck = load_checkpoint(out / RUN_FILES["selected"], kind="selected-model")
     return PhysicsFuzzyModel.from_payload(ck).eval()
 
 
@@ -76,22 +77,23 @@ def _first_adequate(candidates: list, eps_star: float):
 def test_every_output_file_exists(tiny):
     _, out, result, summary = tiny
     assert result.selected is not None and summary["selected"] == result.selected.name  # the config is tuned so
-    for key, name in CONTROL_FILES.items():
+    for key, name in RUN_FILES.items():
         assert (out / name).exists(), key
-    assert any((out / CONTROL_FILES["checkpoints"]).glob("candidate_C*.pt"))
-    assert any((out / CONTROL_FILES["tensorboard"]).iterdir())
+    assert any((out / RUN_FILES["checkpoints"]).glob("candidate_C*.pt"))
+    assert any((out / RUN_FILES["tensorboard"]).iterdir())
     assert summary["predictor"] == {"torchscript": "predictor.ts", "export": "predictor.pt2"}
 
 
 def test_summary_candidates_read_back_and_match_the_table(tiny):
     _, out, result, summary = tiny
-    rows = [CandidateResult.from_json(c) for c in summary["candidates"]]
+    rows = candidates_of(summary)
+    assert rows == [CandidateResult.from_json(c) for c in summary["candidates"]]
     as_json = [json.loads(json.dumps(r.to_json())) for r in rows]  # (to_json keeps tuples; JSON has lists)
     assert as_json == summary["candidates"]  # the one schema, both ways
     assert as_json == [json.loads(json.dumps(r.to_json())) for r in result.results]
     assert [r.name for r in rows] == ["C=1", "C=2", "nominal ODE", "secant physics", "ARX"]
     assert all(set(r.scores) == set(SPLITS) for r in rows)
-    table = (out / CONTROL_FILES["table"]).read_text().strip().splitlines()
+    table = (out / RUN_FILES["table"]).read_text().strip().splitlines()
     body = [[cell.strip() for cell in line.strip("|").split("|")] for line in table[2:]]
     assert len(body) == len(rows)
     for cells, r in zip(body, rows):
@@ -128,18 +130,18 @@ def test_no_adequate_candidate_selects_none_and_exits_1(tiny, tmp_path, capsys):
                                               "polish_epochs": 0, "dtype": "float32"}}, variant)
     out = tmp_path / "run"
     assert cli_main(["run", str(variant), "--out", str(out), "--quiet"]) == 1
-    summary = json.loads((out / CONTROL_FILES["summary"]).read_text())
+    summary = json.loads((out / RUN_FILES["summary"]).read_text())
     assert summary["selected"] is None and summary["final"] is None and summary["predictor"] is None
     assert _first_adequate(summary["candidates"], 1e-3) is None
     assert [c["status"] for c in summary["candidates"]] == ["inadequate", "baseline", "baseline"]
     for key in ("torchscript", "export", "selected", "fig_trajectories"):
-        assert not (out / CONTROL_FILES[key]).exists(), key
+        assert not (out / RUN_FILES[key]).exists(), key
     assert "no candidate is adequate" in capsys.readouterr().out
     # a float32 model's reported ε bounds the float64 truth (not the truth rounded to float32)
-    cfg = ControlRunConfig.from_toml(variant)
+    cfg = RunConfig.from_toml(variant)
     model = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "checkpoints" / "candidate_C1.pt")["model"])
     assert model.anfis.consequent.dtype == torch.float32
-    _assert_in_reported_tube(model, make_splits({s: load_maneuver_set(out / CONTROL_FILES[s]) for s in SPLITS}, cfg),
+    _assert_in_reported_tube(model, make_splits({s: load_maneuver_set(out / RUN_FILES[s]) for s in SPLITS}, cfg),
                              summary["candidates"][0])
     check = _check_run(out)  # the float32 checkpoint reproduces its claims
     stdout, stderr = check.communicate(timeout=120)
@@ -155,7 +157,7 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
     bad = copy.deepcopy(summary)
     sel = next(c for c in bad["candidates"] if c["name"] == bad["selected"])
     sel["scores"]["test"]["epsilon"] *= 1 + 1e-4  # 100 × the tolerance, far below what the table shows
-    (tampered / CONTROL_FILES["summary"]).write_text(json.dumps(bad, indent=2))
+    (tampered / RUN_FILES["summary"]).write_text(json.dumps(bad, indent=2))
     good_p, bad_p = _check_run(out), _check_run(tampered)  # both at once: each is seconds of rollouts
     good, bad_out = good_p.communicate(timeout=120), bad_p.communicate(timeout=120)
     assert good_p.returncode == 0, good[0] + good[1]
@@ -194,7 +196,7 @@ def test_stated_tolerances_are_the_tube_exactly(tiny):
     d = _tiny_dict()
     tol = {s: 0.1 for s in ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")}
     d["tube"] = {"tolerances": tol}
-    split = make_split("test", load_maneuver_set(out / CONTROL_FILES["test"]), ControlRunConfig.from_dict(d))
+    split = make_split("test", load_maneuver_set(out / RUN_FILES["test"]), RunConfig.from_dict(d))
     assert split.eps_add.dtype == torch.float64
     assert torch.equal(split.eps_add, torch.full_like(split.eps_add, 0.1 ** 2))  # 0.1 as stated, not float32's
 
@@ -278,7 +280,7 @@ def test_exported_predictor_without_the_package(tiny, splits, selected_model, tm
 def test_resume_redoes_nothing_and_a_second_run_is_refused(tiny, capsys):
     cfg, out, result, summary = tiny
     stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "run.json"}
-    again = run_control(cfg, out, resume=True, progress=False, echo=print)
+    again = run_pipeline(cfg, out, resume=True, progress=False, echo=print)
     printed = capsys.readouterr().out
     assert all(f"[{s}] (resumed)" in printed for s in ("simulate", "tms", "export", "report"))
     assert [r.to_json() for r in again.results] == [r.to_json() for r in result.results]
@@ -286,7 +288,7 @@ def test_resume_redoes_nothing_and_a_second_run_is_refused(tiny, capsys):
     now = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "run.json"}
     assert now == stamps  # nothing rewritten: no refit, no re-export, no new report or TensorBoard events
     with pytest.raises(ValueError, match=r"holds an earlier run; pass --resume to continue it, or choose an empty"):
-        run_control(cfg, out, progress=False, echo=None)
+        run_pipeline(cfg, out, progress=False, echo=None)
     assert cli_main(["run", str(TINY), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "holds an earlier run" in err[0]
@@ -336,14 +338,24 @@ def _tiny_dict() -> dict:
 ])
 def test_config_errors_are_pinned(edit, message):
     d = _tiny_dict()
-    ControlRunConfig.from_dict(d)  # the tiny config itself is valid
+    RunConfig.from_dict(d)  # the tiny config itself is valid
     edit(d)
     with pytest.raises(ValueError, match=message):
-        ControlRunConfig.from_dict(d)
+        RunConfig.from_dict(d)
 
 
-def test_the_tiny_config_is_a_control_config():
-    assert is_control_config(TINY)
-    cfg = ControlRunConfig.from_toml(TINY)
+def test_the_tiny_config_reads():
+    cfg = RunConfig.from_toml(TINY)
     assert cfg.tms.rules == (1, 2) and cfg.tms.baselines == ("arx",) and cfg.library.holdout_vectors == 3
     assert math.isclose(cfg.tms.dt, 0.2) and cfg.simulation.simulation.duration == 10.0
+
+
+@pytest.mark.parametrize("body, message", [
+    ({"extends": "single_maneuver"}, r"extends: the single-maneuver pipeline was retired"),
+    ({"fuzzy": {"C_d": {"spread": 0.1}}, "maneuver": {"kind": "zigzag"}},
+     r"library: missing section \[library\] .*a single-maneuver config: that pipeline was retired"),
+])
+def test_a_single_maneuver_config_is_refused_with_the_way_forward(tmp_path, body, message):
+    write_toml(body, tmp_path / "old.toml")
+    with pytest.raises(ValueError, match=message):
+        RunConfig.from_toml(tmp_path / "old.toml")

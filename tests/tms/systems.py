@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from scipy.integrate import solve_ivp
 
-from neurofuzzy.tms import TrajectoryData, TubeSpec, triangular_membership
+from neurofuzzy.tms import TrajectoryData
 
 P_LOWER, P_NOMINAL, P_UPPER = -0.5, 0.0, 0.5
 T_END, DT_DATA = 20.0, 0.05
@@ -52,10 +52,9 @@ def simulate(rhs, params: np.ndarray) -> TrajectoryData:
     u = np.array([[control(ti)] for ti in t[:-1]])
     q = len(params)
     pt = torch.tensor(params, dtype=torch.float64)[:, None]
-    mu = triangular_membership(pt, *(torch.tensor([v], dtype=torch.float64) for v in (P_LOWER, P_NOMINAL, P_UPPER)))
     return TrajectoryData(t=torch.tensor(t), states=torch.tensor(np.stack(states)),
                           controls=torch.tensor(u)[None].repeat(q, 1, 1), params=pt,
-                          state_names=("x1", "x2"), control_names=("u",), param_names=("p",), membership=mu)
+                          state_names=("x1", "x2"), control_names=("u",), param_names=("p",))
 
 
 def grid_params(m: int) -> np.ndarray:
@@ -66,14 +65,15 @@ def random_params(n: int, seed: int) -> np.ndarray:
     return np.random.default_rng(seed).uniform(P_LOWER, P_UPPER, n)
 
 
-def tube_for(rhs, eps_add) -> TubeSpec:
-    nominal = simulate(rhs, np.array([P_NOMINAL]))
-    return TubeSpec(axis=nominal.states[0], eps_add=torch.tensor(eps_add, dtype=torch.float64))
-
-
 @functools.lru_cache(maxsize=None)  # scipy simulation takes seconds; the containers are frozen, never mutated
 def problem(kind: str, n_train: int = 5, n_holdout: int = 6, seed: int = 7):
     rhs = {"linear": linear_rhs, "blended": blended_rhs}[kind]
-    eps = {"linear": [0.36, 0.25], "blended": [4.0, 4.0]}[kind]
-    return (simulate(rhs, grid_params(n_train)), simulate(rhs, random_params(n_holdout, seed)),
-            tube_for(rhs, eps))
+    return simulate(rhs, grid_params(n_train)), simulate(rhs, random_params(n_holdout, seed))
+
+
+def every(data: TrajectoryData, k: int) -> TrajectoryData:
+    """Every k-th sample of ``data`` (states sampled; the piecewise-constant controls, constant over k steps
+    here because every switching time is a multiple of k·DT_DATA, sampled at the start of each new step)."""
+    from dataclasses import replace
+
+    return replace(data, t=data.t[::k], states=data.states[:, ::k], controls=data.controls[:, ::k])

@@ -6,9 +6,9 @@ import pytest
 import scipy.linalg
 import torch
 
-from neurofuzzy.tms import DynamicModelConfig, FuzzyDynamicModel, initialise, resample
+from neurofuzzy.tms import DynamicModelConfig, FuzzyDynamicModel, initialise
 from neurofuzzy.train import load_checkpoint, save_checkpoint
-from tests.tms.systems import problem
+from tests.tms.systems import every, problem
 
 
 def _model(rules=3, **kw):
@@ -42,8 +42,8 @@ def test_rollout_is_repeated_step_and_firing_is_normalised():
 
 def test_least_squares_start_recovers_exact_linear_discretisation():
     """One rule on the linear system: the one-step map must equal the ZOH discretisation computed by expm."""
-    train, _, _ = problem("linear")
-    data = resample(train, 0.25)
+    train, _ = problem("linear")
+    data = every(train, 5)
     m = FuzzyDynamicModel(DynamicModelConfig(2, 1, 1, 1), dtype=torch.float64)
     initialise(m, data)
     a = np.array([[0.0, 1.0], [-1.0, -0.6]])
@@ -140,8 +140,8 @@ def test_one_step_map_is_an_anfis_and_its_memberships_plot(tmp_path):
 def test_initialisation_places_rules_by_clustering_and_fits_by_least_squares():
     from neurofuzzy.anfis import solve_least_squares
 
-    train, _, _ = problem("blended")
-    data = resample(train, 0.25)
+    train, _ = problem("blended")
+    data = every(train, 5)
     m = FuzzyDynamicModel(DynamicModelConfig(2, 1, 1, 2, premise_states=(0,)), dtype=torch.float64)
     rms = initialise(m, data, ridge=0.0, init="fcm")
     centres = m.anfis.mf.natural()["c"][:, 0]

@@ -56,13 +56,13 @@ def test_polish_reduces_the_penalty_of_a_model_that_violates_the_tube():
     from neurofuzzy.data.maneuver_set import simulate_maneuver_set
     from neurofuzzy.data.simulate import build_fuzzy, build_vehicle
     from neurofuzzy.dynamics.library import draw_maneuvers
-    from neurofuzzy.pipeline.control import make_split, split_parameters
-    from neurofuzzy.pipeline.control_config import ControlRunConfig
+    from neurofuzzy.pipeline.simulate import make_split, split_parameters
+    from neurofuzzy.pipeline import RunConfig
     from neurofuzzy.tms.physics_fit import fit_physics_model
     from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, model_config
 
     torch.manual_seed(0)
-    cfg = ControlRunConfig.from_toml(TINY)
+    cfg = RunConfig.from_toml(TINY)
     vehicle = build_vehicle(cfg.simulation.vehicle)
     fuzzy = build_fuzzy(cfg.simulation, vehicle)
     t = torch.arange(0, 61, dtype=torch.float64) * 0.05  # 3 s

@@ -1,0 +1,135 @@
+"""The one orchestrator of ``neurofuzzy run``: the list of stages, run in order in one process or under torchrun.
+
+    result = run_pipeline(RunConfig.from_toml(), "out/run")
+    result.selected.name, result.selected.epsilon("test")
+
+Each stage is a module of this package with ``run(ctx, *inputs) -> output`` and ``load(ctx, *inputs) -> output``
+(the same output from its files, for ``--resume``); its inputs are the outputs of the stages it names, all typed:
+
+=============  =====================================  ===========================================================
+stage          output                                 inputs
+=============  =====================================  ===========================================================
+simulate       :class:`~.simulate.Datasets`           –
+tms            :class:`~neurofuzzy.tms.ModelSpaceResult`  simulate
+proximity      :class:`~.proximity.ProximityResult`   simulate, tms
+infosets       :class:`~neurofuzzy.tms.InfosetAgreement`  simulate, tms
+export         :class:`~.export.ExportedPredictor`    simulate, tms
+report         the ``summary.json`` document          simulate, tms, proximity, infosets, export
+=============  =====================================  ===========================================================
+
+A stage marked ``everywhere`` runs on every rank (its work is spread by the executor:
+:mod:`neurofuzzy.pipeline.executor`); the others run on rank 0 only. Every stage is marked done in ``run.json``
+(:class:`~neurofuzzy.pipeline.record.RunRecord`) once its files are written; ``resume=True`` loads the finished
+stages and continues with the first unfinished one.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any, Callable
+
+import torch
+
+from neurofuzzy.pipeline import export, infosets, proximity, report, simulate, tms
+from neurofuzzy.pipeline.config import RunConfig
+from neurofuzzy.pipeline.context import RunContext
+from neurofuzzy.pipeline.executor import LocalExecutor
+from neurofuzzy.pipeline.record import RunRecord
+from neurofuzzy.tms.selection import CandidateResult
+
+__all__ = ["Stage", "STAGES", "run_pipeline", "RunResult"]
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    module: ModuleType  # with run(ctx, *inputs) and load(ctx, *inputs)
+    needs: tuple[str, ...] = ()
+    everywhere: bool = False
+
+
+STAGES = (
+    Stage("simulate", simulate, (), everywhere=True),
+    Stage("tms", tms, ("simulate",), everywhere=True),
+    Stage("proximity", proximity, ("simulate", "tms")),
+    Stage("infosets", infosets, ("simulate", "tms")),
+    Stage("export", export, ("simulate", "tms")),
+    Stage("report", report, ("simulate", "tms", "proximity", "infosets", "export")),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """What a run returns (on rank 0; other ranks get None): the scale of complexity, the selection, the summary
+    document as written to ``summary.json`` and each stage's wall time."""
+
+    out_dir: Path
+    results: tuple[CandidateResult, ...]
+    selected: CandidateResult | None
+    summary: dict
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def run_pipeline(config: RunConfig, out_dir: str | os.PathLike, *, resume: bool = False, progress: bool = True,
+                 echo: Callable[[str], None] | None = print, executor: Any = None) -> RunResult | None:
+    """Run every stage into ``out_dir`` (see the module docstring). ``executor``: this process by default, or a
+    :class:`~neurofuzzy.pipeline.executor.TorchrunExecutor` (``neurofuzzy run`` under torchrun picks it).
+
+    The run uses ``tms.threads`` torch threads (when > 0), restored afterwards."""
+    executor = executor or LocalExecutor()
+    out = Path(out_dir)
+
+    def open_record() -> RunRecord:
+        out.mkdir(parents=True, exist_ok=True)
+        return RunRecord(out, config.fingerprint(), config.to_dict(), resume=resume)
+
+    record = executor.main(open_record, "opening the run record")
+    done = executor.share(None if record is None else sorted(record.stages), "the stages done")
+    ctx = RunContext(config=config, out=out, executor=executor, record=record, progress=progress,
+                     echo=echo if executor.is_main else None)
+    threads = torch.get_num_threads()
+    if config.tms.threads:  # small batched work: one thread is fastest on few cores (benchmarks/run.py)
+        torch.set_num_threads(config.tms.threads)
+    torch.manual_seed(config.tms.seed)
+    try:
+        outputs, seconds = _run_stages(ctx, set(done))
+    finally:
+        torch.set_num_threads(threads)
+    executor.barrier("end of the run")
+    if not executor.is_main:
+        return None
+    space = outputs["tms"]
+    record.mark_times(seconds)
+    ctx.say(report.final_line(outputs["report"]))
+    return RunResult(out_dir=out, results=space.results, selected=space.selected, summary=outputs["report"],
+                     seconds=seconds)
+
+
+def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[str, float]]:
+    outputs: dict[str, Any] = {}
+    seconds: dict[str, float] = {}
+    for stage in STAGES:
+        resumed = stage.name in done
+        ctx.say(f"[{stage.name}]" + (" (resumed)" if resumed else "")
+                + (f" on {ctx.executor.world_size} ranks" if ctx.executor.world_size > 1 else ""))
+        start = time.perf_counter()
+        fn = stage.module.load if resumed else stage.module.run
+        args = [outputs[n] for n in stage.needs]
+        if stage.everywhere:
+            value = fn(ctx, *args)
+            if not resumed and ctx.record is not None:
+                ctx.record.mark(stage.name)
+        else:
+            def main_only(fn=fn, args=args, stage=stage, resumed=resumed):
+                value = fn(ctx, *args)
+                if not resumed:
+                    ctx.record.mark(stage.name)
+                return value
+            value = ctx.executor.main(main_only, f"the {stage.name} stage")
+        outputs[stage.name] = value
+        seconds[stage.name] = round(time.perf_counter() - start, 2)
+    return outputs, seconds

@@ -1,0 +1,227 @@
+"""Stage 6, ``report``: ``summary.json``, ``tms_table.md``, ``report.md`` and the figures.
+
+Every number printed comes from the typed results of the earlier stages: the
+:class:`~neurofuzzy.tms.selection.CandidateResult` rows (stored in ``summary.json`` under ``candidates``, one
+schema, read back by :func:`candidates_of`), the :class:`~neurofuzzy.pipeline.proximity.ProximityResult` and the
+:class:`~neurofuzzy.tms.infoset_agreement.InfosetAgreement`; ``experiments/check_run.py`` recomputes them from the
+run's own files.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+
+from neurofuzzy.dynamics import STATE_NAMES
+from neurofuzzy.pipeline.context import RunContext
+from neurofuzzy.pipeline.export import ExportedPredictor
+from neurofuzzy.pipeline.files import RUN_FILES, read_json, write_json
+from neurofuzzy.pipeline.proximity import ProximityResult
+from neurofuzzy.pipeline.simulate import Datasets
+from neurofuzzy.tms.infoset_agreement import InfosetAgreement
+from neurofuzzy.tms.model_space import ModelSpaceResult
+from neurofuzzy.tms.selection import REPORTING, SELECTING, SPLITS, CandidateResult
+
+__all__ = ["run", "load", "build_summary", "candidates_of", "table_markdown", "final_line", "SELECTION_RULE",
+           "SUMMARY_FORMAT"]
+
+SUMMARY_FORMAT = "neurofuzzy-run-summary"
+
+SELECTION_RULE = ("Candidates are ordered by complexity (rules, then parameters). A candidate is adequate when its "
+                  "ε-level is ≤ ε* on the training set (the training maneuvers × all of S_p, every vertex "
+                  "included), on held-out parameter vectors (the training maneuvers × draws from the support) and on "
+                  "the validation maneuvers (drawn from the envelope with another seed, × the nominal, every vertex "
+                  "of the support and random draws). The first adequate candidate is selected. Its ε-level on the "
+                  "test maneuvers (a third seed, never used to fit or select) is the figure reported for it.")
+
+EPSILON_TEXT = ("ε-level s = max over maneuvers, parameter vectors and times of (x̂ − x)ᵀ D_add⁻¹ (x̂ − x): x the "
+                "simulated vehicle, x̂ the model rolled out from the same x(0) under the same actuator values and the "
+                "same p; every true state lies in the tube E(x̂, s·D_add) around the prediction. D_add = "
+                "diag(max((k·d_i)², floor)) per maneuver, d_i the inclusion's largest deviation from its nominal "
+                "trajectory in state i (or the [tube] tolerances).")
+
+def _split_info(name: str, ms, split) -> dict:
+    return {"file": f"{name}.pt", "maneuvers": list(ms.names), "kinds": sorted(set(ms.kinds)),
+            "vectors": ms.n_vectors, "roles": {r: ms.roles.count(r) for r in sorted(set(ms.roles))},
+            "failed": int((~ms.ok).sum()), "steps": int(split.data.n_steps), "dt": float(split.data.t[1] - split.data.t[0]),
+            "eps_add": split.eps_add.tolist()}
+
+
+def verdict(space) -> dict:
+    """Is the selected model more useful than ignoring the uncertainty? Compared on the test maneuvers."""
+    sel = space.selected
+    nom = next((r for r in space.results if r.name == "nominal ODE"), None)
+    if sel is None or nom is None:
+        return {"useful": None, "text": "no candidate is adequate"}
+    worst = max(a / b if b > 0 else math.inf for a, b in zip(sel.scores[REPORTING].per_maneuver,
+                                                              nom.scores[REPORTING].per_maneuver))
+    useful = sel.epsilon(REPORTING) < nom.epsilon(REPORTING) and worst < 1.0
+    text = (f"on every test maneuver the selected model's ε-level is at most {worst:.3g} × the nominal ODE's"
+            if useful else f"NOT USEFUL: on some test maneuver the selected model's ε-level is {worst:.3g} × the "
+                           f"nominal ODE's (≥ 1: ignoring the uncertainty does as well)")
+    return {"useful": useful, "worst_ratio_to_nominal": worst, "text": text}
+
+
+def _plain(obj: Any) -> Any:
+    """A JSON-able copy (tensors to lists, NaN and inf to None)."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, torch.Tensor):
+        return _plain(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def build_summary(ctx: RunContext, data: Datasets, space: ModelSpaceResult, proximity: ProximityResult | None,
+                  infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> dict:
+    """The ``summary.json`` document of a run (every candidate as :meth:`CandidateResult.to_json`)."""
+    cfg, sel = ctx.config, space.selected
+    return _plain({
+        "format": SUMMARY_FORMAT, "epsilon_star": float(cfg.tms.epsilon_star),
+        "selection_rule": SELECTION_RULE, "epsilon_definition": EPSILON_TEXT,
+        "selecting_splits": list(SELECTING), "reporting_split": REPORTING,
+        "candidates": [r.to_json() for r in space.results],
+        "selected": None if sel is None else sel.name,
+        "final": None if sel is None else {"split": REPORTING, "epsilon_level": sel.epsilon(REPORTING),
+                                            "vertices": sel.scores[REPORTING].vertices,
+                                            "random": sel.scores[REPORTING].random},
+        "verdict": verdict(space),
+        "proximity": None if proximity is None else proximity.to_json(),
+        "information_sets": None if infosets is None else infosets.to_json(),
+        "splits": {name: _split_info(name, data[name], data.splits[name]) for name in SPLITS},
+        "envelope": cfg.envelope.to_dict(), "tube": cfg.tube.to_dict(), "dt": float(cfg.tms.dt),
+        "state_names": list(STATE_NAMES), "param_names": list(data.train.fuzzy["names"]),
+        "predictor": None if exported is None else {"torchscript": RUN_FILES["torchscript"],
+                                                    "export": RUN_FILES["export"]},
+    })
+
+
+def candidates_of(summary: dict) -> list[CandidateResult]:
+    """The scale of complexity of a ``summary.json`` document, read back through the one schema."""
+    if summary.get("format") != SUMMARY_FORMAT:
+        raise ValueError(f"not a neurofuzzy run summary (format {summary.get('format')!r}, expected "
+                         f"{SUMMARY_FORMAT!r})")
+    return [CandidateResult.from_json(r) for r in summary["candidates"]]
+
+
+def _fmt(v: Any) -> str:
+    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3g}"
+
+
+def table_markdown(summary: dict) -> str:
+    head = ("| model | rules | parameters | ε train (S_p) | ε held-out vectors | ε validation | ε test | ε test, "
+            "vertices | status |\n|---|---|---|---|---|---|---|---|---|\n")
+    rows = []
+    for r in summary["candidates"]:
+        sc = r["scores"]
+        eps = [_fmt(sc.get(s, {}).get("epsilon")) for s in SPLITS]
+        vert = _fmt(sc.get(REPORTING, {}).get("vertices"))
+        name = f"**{r['name']}**" if r["name"] == summary["selected"] else r["name"]
+        rows.append(f"| {name} | {'–' if r['rules'] is None else r['rules']} | {r['parameters']} | "
+                    f"{' | '.join(eps)} | {vert} | {r['status']} |")
+    return head + "\n".join(rows) + "\n"
+
+
+def report_markdown(summary: dict) -> str:
+    sel = summary["selected"]
+    lines = ["# neurofuzzy run: the model of the controlled vehicle", "",
+             f"ε* = {summary['epsilon_star']:g}. Selected: **{sel or 'none'}**"
+             + ("" if sel is None else f", test ε-level {_fmt(summary['final']['epsilon_level'])} "
+                                       f"(vertices {_fmt(summary['final']['vertices'])})") + ".", "",
+             f"Verdict: {summary['verdict']['text']}.", "", "## Selection rule", "", summary["selection_rule"], "",
+             "## ε-level", "", summary["epsilon_definition"], "", "## Scale of complexity", "",
+             table_markdown(summary), "",
+             "The nominal ODE predicts p0's trajectory whatever p is; the secant physics is the candidates' structure "
+             "without rules. Each candidate's `message` in summary.json says how much of the force residual its "
+             "rules remove.", "", "## Data", ""]
+    for name, info in summary["splits"].items():
+        lines.append(f"- `{name}`: {len(info['maneuvers'])} maneuvers ({', '.join(info['kinds'])}) × "
+                     f"{info['vectors']} parameter vectors {info['roles']}, {info['steps']} steps of {info['dt']:g} s"
+                     + (f", {info['failed']} failed" if info["failed"] else ""))
+    prox = summary.get("proximity")
+    if prox:
+        lines += ["", "## Fuzzy proximity (eq. 8)", "",
+                  f"On test maneuver `{prox['maneuver']}` (the selected model's worst), r(p) = max over time of the "
+                  f"tube level of the true state around the prediction for the same p; its α-cuts are the ranges "
+                  f"of r over each α-cut box of p̃ ({prox['evaluations']} simulated vehicles: a grid of each box, its "
+                  f"vertices included, then a compass search for the min and the max).", "",
+                  "| α | min r | max r |", "|---|---|---|"]
+        lines += [f"| {a:g} | {_fmt(lo)} | {_fmt(hi)} |" for a, lo, hi in
+                  zip(prox["alphas"], prox["lower"], prox["upper"])]
+        lines += ["", f"Necessity that r ≤ ε*: {prox['necessity']:g}; possibility: {prox['possibility']:g} (1 for both: "
+                      f"within ε* on the whole support). Largest r found at the support's vertices: "
+                      f"{_fmt(prox['vertex_max'])}.", "", "![μ_Ẽ](proximity.png)"]
+    info = summary.get("information_sets")
+    if info:
+        j1 = [r["median"] for r in info["j1_ratio"]]
+        lo_j1, hi_j1 = min(r["min"] for r in info["j1_ratio"]), max(r["max"] for r in info["j1_ratio"])
+        c_m, c_t = info["containment"], info["inclusion_containment"]
+        lines += ["", "## Information sets (eqs. 4-6)", "",
+                  f"On every test maneuver, every {info['times'][1] - info['times'][0]:g} s, the minimum-trace "
+                  "ellipsoid (eq. 5) of the "
+                  "inclusion's states and of the model's predictions for the same vectors, in units of the "
+                  "maneuver's D_add:", "",
+                  f"- J1 (eq. 6) of the model's information set ÷ the inclusion's: median over maneuvers "
+                  f"{_fmt(sorted(j1)[len(j1) // 2])}, range over all times {_fmt(lo_j1)}–{_fmt(hi_j1)} (1: the same "
+                  f"size; a model that shrinks the spread of the vehicle shows < 1);",
+                  f"- the inclusion's E_τ measured against the tube around the model's nominal prediction: level "
+                  f"{_fmt(min(c_m))}–{_fmt(max(c_m))} (E_τ ⊂ E(x̂(τ; p0), c·D_add)); against the true nominal "
+                  f"trajectory {_fmt(min(c_t))}–{_fmt(max(c_t))}. Levels above ε* = {summary['epsilon_star']:g} "
+                  "are the inclusion's own spread: the tube around p0's trajectory cannot hold it at that scale, "
+                  "which is why eq. 7 is applied around the prediction for each p.",
+                  f"- share of clouds whose ellipsoid the padding points touched: {_fmt(info['padded'])} (a few "
+                  "vectors span a flat cloud in 12-D; points at 1e-3 of a tube half-width around its centre keep "
+                  "the ellipsoid finite, and a ratio test with a known answer shows they do not bias J1)."]
+    lines += ["", "![ε-level against complexity](tms_complexity.png)", "",
+              "![A test maneuver: the inclusion and the model](fuzzy_trajectories.png)", "",
+              "In the trajectory figure the grey lines are the simulated vehicle at the nominal, the vertices and the "
+              "random draws of p (the inclusion); the shaded bands are the selected model's α-level tube (its "
+              "rollouts at the centre and corners of each α-cut box of p̃); the dotted lines bound the tube "
+              "E(x̂(τ; p0), ε*·D_add) around the model's nominal prediction. The maneuver drawn is open loop (its "
+              "actuators do not depend on p; under a closed-loop law each vehicle has its own actuator history, "
+              "which the scoring uses row by row). A band may leave the dotted tube: "
+              "the tube is a joint 12-D ellipsoid scaled by ε*, drawn here per state, and eq. 7 asks each true "
+              "trajectory to lie in the tube around the model's prediction *for its own p*, not around p0's.", ""]
+    return "\n".join(lines)
+
+
+def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult, proximity: ProximityResult | None,
+        infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> dict:
+    """Write the figures, ``tms_table.md``, ``report.md`` and ``summary.json``; returns the summary document."""
+    from neurofuzzy.pipeline.figures import (complexity_figure, open_loop_maneuver, proximity_figure,
+                                             trajectories_figure)
+    from neurofuzzy.utils import atomic_write_bytes
+
+    summary = build_summary(ctx, data, space, proximity, infosets, exported)
+    complexity_figure(summary, ctx.path("fig_complexity"))
+    if summary.get("proximity"):
+        proximity_figure(summary, ctx.path("fig_proximity"))
+    if exported is not None:
+        test = data.splits[REPORTING]
+        trajectories_figure(ctx.config, test, exported.predictor, ctx.path("fig_trajectories"),
+                            maneuver=open_loop_maneuver(test))
+    atomic_write_bytes(ctx.path("table"), table_markdown(summary).encode())
+    atomic_write_bytes(ctx.path("report"), report_markdown(summary).encode())
+    write_json(ctx.path("summary"), summary)
+    return summary
+
+
+def load(ctx: RunContext, data: Datasets, space: ModelSpaceResult, proximity: ProximityResult | None,
+         infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> dict:
+    """A resumed run whose report is written: the summary document from ``summary.json``."""
+    summary = read_json(ctx.path("summary"), "the run's summary")
+    candidates_of(summary)  # the one schema, checked
+    return summary
+
+
+def final_line(summary: dict) -> str:
+    if summary["selected"] is None:
+        return "no candidate is adequate (see report.md)"
+    f = summary["final"]
+    return (f"selected {summary['selected']}: test ε-level {_fmt(f['epsilon_level'])} (ε* = "
+            f"{summary['epsilon_star']:g}); {summary['verdict']['text']}")
