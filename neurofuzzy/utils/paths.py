@@ -75,9 +75,10 @@ def _check_writable(folder: Path, label: str) -> None:
     import errno
 
     why = {errno.EROFS: "is on a read-only file system", errno.ENOSPC: "is on a full disk",
-           errno.EDQUOT: "is over its disk quota"}.get(err.errno, "is not writable")
-    raise OutputPathError(f"{label}: the folder {folder} {why} ({err.strerror}); choose a folder you can write to, "
-                          "or change its permissions")
+           errno.EDQUOT: "is over its disk quota"}.get(err.errno)
+    what = "choose a folder on a writable disk" if why else "choose a folder you can write to, or change its permissions"
+    why = why or f"is not writable ({err.strerror})"
+    raise OutputPathError(f"{label}: the folder {folder} {why}; {what}")
 
 
 def check_output_file(path: str | os.PathLike | None, *, flag: str | None = "--out",

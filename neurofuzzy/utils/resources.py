@@ -1,17 +1,22 @@
-"""Memory checked before work: a simulation that cannot fit is refused in a second, not after minutes of work.
+r"""Memory checked before work: a simulation that cannot fit is refused in a second, not after minutes of work.
 
 :func:`estimate_simulation_bytes` counts what the batched simulator (``neurofuzzy.dynamics.simulate``) and the
-stored result hold at their peak, for Q trajectories (parameter vectors) of N integration steps, M maneuvers:
+stored result hold at their peak, for Q trajectories (parameter vectors) of N integration steps, M maneuvers of
+which M_c are simulated in one call:
 
 .. math::
 
-    B = b \\cdot Q \\cdot \\Big[ M \\,(N_r + 1)(n_x + 2 n_u) + M_c \\big( (N + 1)\\, 2 n_u + 8 (n_x + n_u) \\big) \\Big]
+    B = b \cdot Q \cdot \Big[ M_c \big( (N + 1)(n_x + 4 n_u) + 8 (n_x + n_u) \big)
+        + [\text{separate}] \; M (N_r + 1)(n_x + 2 n_u) \Big]
 
-with b the bytes of the dtype (8 for float64, 4 for float32), N_r = ⌊N / record_every⌋ the stored steps, n_x = 12
-states, n_u = 3 controls (each stored twice: the commands and the actuator positions), M_c ≤ M the maneuvers
-simulated in one call (the command schedule and its saturated copy cover every integration step, and an RK4 step
-holds about eight state-sized temporaries). Tensors of a size independent of Q (the time axis, the ellipsoids)
-are left out.
+with b the bytes of the dtype (8 for float64, 4 for float32), n_x = 12 states and n_u = 3 controls. One call
+records the states and actuator positions at every step (n_x + n_u), holds the command schedule and its saturated
+copy (2 n_u; a control law's commands instead) and returns the commands per trajectory (n_u), and an RK4 step holds
+about eight state-sized temporaries. The stored result (states, actuators, commands at N_r + 1 =
+⌊N / record_every⌋ + 1 times) is a separate copy only when it is subsampled (record_every > 1) or gathered from
+several calls (M_c < M); otherwise it is the call's own output. Tensors of a size independent of Q (the time axis,
+the ellipsoids) are left out. For one call (M = M_c = 1, record_every = 1) this is 24 numbers per trajectory and
+step: B ≈ 24 b Q (N + 1).
 
 :func:`available_memory_bytes` reads what the machine can give now: ``MemAvailable`` of ``/proc/meminfo`` (else
 ``os.sysconf``), capped by a cgroup memory limit (containers), or the free memory of a CUDA device.
@@ -69,11 +74,14 @@ class SimulationSize:
         return _ITEMSIZE[self.dtype]
 
     def parts(self) -> dict[str, int]:
-        """Bytes by purpose: the stored trajectories and the working memory of one simulation call."""
+        """Bytes by purpose: the working memory of one simulation call and the separately stored result (0 when
+        the stored result is the call's own output)."""
         mc = self.per_call or self.maneuvers
-        stored = self.maneuvers * self.stored_steps * (self.states + 2 * self.controls)
-        work = mc * ((self.steps + 1) * 2 * self.controls + _RK_TEMPORARIES * (self.states + self.controls))
-        return {"stored": self.itemsize * self.q * stored, "working": self.itemsize * self.q * work}
+        nx, nu = self.states, self.controls
+        work = mc * ((self.steps + 1) * (nx + 4 * nu) + _RK_TEMPORARIES * (nx + nu))
+        separate = self.record_every > 1 or mc < self.maneuvers
+        stored = self.maneuvers * self.stored_steps * (nx + 2 * nu) if separate else 0
+        return {"working": self.itemsize * self.q * work, "stored": self.itemsize * self.q * stored}
 
     @property
     def bytes(self) -> int:
@@ -92,8 +100,8 @@ def estimate_simulation_bytes(q: int, steps: int, *, maneuvers: int = 1, per_cal
     """Peak bytes of simulating ``q`` trajectories of ``steps`` integration steps for ``maneuvers`` maneuvers
     (``per_call`` at once), storing one step in ``record_every`` (formula in the module docstring).
 
-    ``dtype``: a ``torch.dtype`` or its name. Example: Q = 729, N = 10⁷ steps (1e-7 s over 1 s), float64, one
-    maneuver: 729 · 8 · (10⁷ · 18 + 10⁷ · 6) ≈ 1.4 TB.
+    ``dtype``: a ``torch.dtype`` or its name. Example: Q = 729, N = 10⁷ steps (a step of 1e-7 s over 1 s),
+    float64, one maneuver: 729 · 8 · 24 · (10⁷ + 1) ≈ 1.4 TB.
     """
     return SimulationSize(q=q, steps=steps, maneuvers=maneuvers, per_call=per_call, record_every=record_every,
                           dtype=dtype, states=states, controls=controls).bytes
@@ -171,16 +179,16 @@ def check_simulation_memory(size: SimulationSize, *, fraction: float = 0.8, avai
         return need
     parts = size.parts()
     per_call = size.per_call or size.maneuvers
-    shrink = ["fewer parameter points (Q)", "a larger simulation step (fewer steps N)"]
-    if size.stored_steps > 2:
-        shrink.append(f"record_every > {size.record_every} (store fewer steps)")
+    shrink = [f"fewer parameter points (Q = {size.q})", f"a larger simulation step (N = {size.steps} steps)"]
     if per_call > 1:
-        shrink.append("fewer maneuvers per call")
+        shrink.append(f"fewer maneuvers per call ({per_call})")
+    if parts["stored"]:
+        shrink.append(f"a larger record_every ({size.record_every}: {size.stored_steps} stored steps)")
     if size.dtype == "float64":
-        shrink.append("dtype float32 (half the memory)")
+        shrink.append("float32 (half the memory)")
+    calls = f", {per_call} per call" if per_call < size.maneuvers else ""
+    stored = f", {format_bytes(parts['stored'])} of it the stored result" if parts["stored"] else ""
     raise ResourceError(
         f"{what} needs about {format_bytes(need)} of memory (Q = {size.q} trajectories × {size.maneuvers} "
-        f"maneuver(s) × {size.stored_steps} stored of N = {size.steps} steps, {size.dtype}: "
-        f"{format_bytes(parts['stored'])} stored + {format_bytes(parts['working'])} working) but "
-        f"{format_bytes(have)} is available{'' if device is None else f' on {device}'}; shrink it: "
-        + ", ".join(shrink))
+        f"maneuver(s){calls} × {size.steps} steps, {size.dtype}{stored}) but {format_bytes(have)} is available"
+        f"{'' if device is None else f' on {device}'}; shrink it: " + ", ".join(shrink))
