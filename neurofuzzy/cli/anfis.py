@@ -2,13 +2,16 @@
 
     neurofuzzy anfis fit TRAIN.csv [--check CHECK.csv] [--mfs K | --rules C --init fcm|subtractive|kmeans]
                          [--mf gbell] [--order 0|1] [--epochs E] [--optimizer hybrid|adam|varpro] [--polish]
-                         --out MODEL.ts
-    neurofuzzy anfis predict MODEL.ts X.csv [--out PRED.csv]
+                         [--print-rules [--params]] [--fis MODEL.fis] --out MODEL.ts
+    neurofuzzy anfis predict MODEL.ts|MODEL.fis X.csv [--out PRED.csv]
 
 ``fit`` trains in float64 (hybrid: least squares + MATLAB step-size rule, or ``--optimizer adam|varpro``, optionally
 ``--polish``-ed by variable projection), restores the best epoch (by the checking error when given), prints
 train/check RMSE and NDEI, and writes a float32 TorchScript predictor (B, inputs) -> (B, 1). ``predict`` takes X with the model's input count (or one more column, a target, for
-which it also prints the RMSE) and writes one prediction per line.
+which it also prints the RMSE) and writes one prediction per line. ``--print-rules`` prints the rules as text,
+``--params`` (which implies it) each membership function's MATLAB parameters as well; ``--fis`` also writes the
+trained model as a MATLAB Fuzzy Logic Toolbox ``.fis`` file, and ``predict`` evaluates a ``.fis`` file (written here
+or by MATLAB) as MATLAB's ``evalfis`` does.
 """
 
 from __future__ import annotations
@@ -61,11 +64,15 @@ def register(subparsers) -> None:
     f.add_argument("--threads", type=int, default=1, help="torch threads (default 1: fastest for small models)")
     f.add_argument("--plot", help="write the membership functions before/after training to this PNG")
     f.add_argument("--print-rules", action="store_true", help="print the rules as text")
+    f.add_argument("--params", action="store_true",
+                   help="with the rules, print each membership function's parameters (MATLAB's order; implies "
+                        "--print-rules)")
+    f.add_argument("--fis", help="also write the trained model as a MATLAB .fis file (Sugeno, float64 parameters)")
     f.add_argument("--out", required=True, help="output TorchScript file (MODEL.ts)")
     f.set_defaults(func=_fit)
 
     q = sub.add_parser("predict", help="apply a TorchScript ANFIS predictor to X.csv")
-    q.add_argument("model", help="MODEL.ts written by 'neurofuzzy anfis fit'")
+    q.add_argument("model", help="MODEL.ts written by 'neurofuzzy anfis fit', or a MATLAB Sugeno .fis file")
     q.add_argument("data", help="inputs (or inputs + target last); header row allowed")
     q.add_argument("--out", help="write predictions here (default: stdout)")
     q.set_defaults(func=_predict)
@@ -80,11 +87,14 @@ def _fit(args) -> int:
 
     import torch
 
-    from neurofuzzy.anfis import (ANFIS, export_torchscript, ndei, plot_memberships, read_table, rmse,
-                                  rules_to_text, train_gradient, train_hybrid, train_varpro)
+    from neurofuzzy.anfis import (ANFIS, export_torchscript, membership_table, ndei, plot_memberships, read_table,
+                                  rmse, rules_to_text, train_gradient, train_hybrid, train_varpro, write_fis)
 
     if args.epochs < 1:
         raise ValueError(f"--epochs must be at least 1, got {args.epochs}")
+    if args.fis and (Path(args.fis).is_dir() or Path(args.fis).parent.is_file()):
+        raise ValueError(f"--fis {args.fis}: expected a file path in an existing or creatable folder, "
+                         f"got {'a folder' if Path(args.fis).is_dir() else 'a path under a file'}")
     if args.threads:
         torch.set_num_threads(args.threads)
     train = read_table(args.train, min_columns=2, what="training data")
@@ -122,13 +132,21 @@ def _fit(args) -> int:
         print(f"train RMSE {rmse(model(xt), yt):.6g}  NDEI {ndei(model(xt), yt):.6g}")
         if check:
             print(f"check RMSE {rmse(model(xc), yc):.6g}  NDEI {ndei(model(xc), yc):.6g}")
-    if args.print_rules:
+    if args.print_rules or args.params:
         print(rules_to_text(model, input_names=train.names[:-1], output_names=train.names[-1:]))
+    if args.params:
+        print("membership functions:")
+        print(membership_table(model, input_names=train.names[:-1]))
+    if args.fis:
+        ranges = [(float(c.min()), float(c.max())) for c in torch.cat([xt, yt.reshape(len(yt), -1)], 1).T]
+        fis_path = write_fis(model, args.fis, input_names=train.names[:-1], output_names=train.names[-1:],
+                             input_ranges=ranges[:-1], output_ranges=ranges[-1:])  # MATLAB's anfis: the data's ranges
+        print(f"wrote {fis_path}")
     if args.plot:
         plot_memberships(model, args.plot, data=xt, before=before, input_names=train.names[:-1],
                          title="membership functions (dashed: before training)")
-    out = export_torchscript(model.to(torch.float32), args.out,
-                             metadata={"input_names": train.names[:-1], "output_names": train.names[-1:]})
+    out = export_torchscript(model.to(torch.float32), args.out, input_names=train.names[:-1],
+                             output_names=train.names[-1:])
     print(f"wrote {out}")
     return 0
 
@@ -140,9 +158,14 @@ def _predict(args) -> int:
     import numpy as np
     import torch
 
-    from neurofuzzy.anfis import load_torchscript, read_table, rmse
+    from neurofuzzy.anfis import evaluate, read_fis, read_table, rmse
+    from neurofuzzy.export import load_predictor
 
-    module, meta = load_torchscript(args.model)
+    if Path(args.model).suffix.lower() == ".fis":
+        fis = read_fis(args.model, as_fis=True)
+        module, meta = (lambda x: evaluate(fis, x)), {"n_inputs": fis.n_inputs, "dtype": "float64"}
+    else:
+        module, meta = load_predictor(args.model)
     n_in = meta.get("n_inputs")
     if n_in is None:
         raise ValueError(f"{args.model}: no neurofuzzy description inside; was it written by 'neurofuzzy anfis fit'?")

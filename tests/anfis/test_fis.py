@@ -263,3 +263,39 @@ def test_evaluate_keeps_the_kind_of_its_input():
         evaluate("not a model".split(), [[0.0, 0.0]])
     with pytest.raises(FileNotFoundError, match="no such FIS file"):
         read_fis("/nonexistent/x.fis")
+
+
+# ---- rules as text and the command line ------------------------------------------------------------------------
+def test_rules_and_parameters_use_the_files_names():
+    from neurofuzzy.anfis import membership_table, rules_to_text
+
+    model = read_fis(DATA / "kzafeiroudi_anfis.fis")
+    lines = rules_to_text(model).splitlines()
+    assert lines[7].startswith("rule 8: if input1 is in1mf3 and input2 is in2mf2 then output = 0.05004*input1 - ")
+    assert "input2: in2mf2 = gaussmf(sigma=38.22, c=90)" in membership_table(model).splitlines()
+
+
+def test_cli_prints_parameters_writes_fis_and_predicts_from_fis(tmp_path, capsys):
+    from neurofuzzy.cli import main
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, (60, 2))
+    table = np.c_[X, np.sin(2 * X[:, 0]) * X[:, 1]]
+    (tmp_path / "t.csv").write_text("a,b,target\n" + "\n".join(",".join(map(repr, r)) for r in table.tolist()))
+    np.savetxt(tmp_path / "x.csv", X[:6], delimiter=",")
+    assert main(["anfis", "fit", str(tmp_path / "t.csv"), "--mfs", "2", "--epochs", "3", "--params",
+                 "--fis", str(tmp_path / "m.fis"), "--out", str(tmp_path / "m.ts")]) == 0
+    out = capsys.readouterr().out
+    assert "rule 4: if a is A2 and b is B2 then target =" in out and "membership functions:" in out
+    assert "a: A2 = gbellmf(a=" in out and ", b=" in out and ", c=" in out
+    fis = read_fis(tmp_path / "m.fis", as_fis=True)
+    assert [v.name for v in fis.inputs] == ["a", "b"] and fis.outputs[0].name == "target"
+    assert fis.inputs[0].range == (float(X[:, 0].min()), float(X[:, 0].max()))  # the data's range, as anfis
+    assert main(["anfis", "predict", str(tmp_path / "m.fis"), str(tmp_path / "x.csv"),
+                 "--out", str(tmp_path / "p.csv")]) == 0
+    module = torch.jit.load(str(tmp_path / "m.ts"))
+    expect = module(torch.tensor(X[:6], dtype=torch.float32)).double().numpy()[:, 0]
+    np.testing.assert_allclose(np.loadtxt(tmp_path / "p.csv"), expect, rtol=0, atol=1e-5)  # float32 predictor
+    assert main(["anfis", "fit", str(tmp_path / "t.csv"), "--fis", str(tmp_path / "t.csv" / "m.fis"),
+                 "--out", str(tmp_path / "n.ts")]) == 2
+    assert "--fis" in capsys.readouterr().err and not (tmp_path / "n.ts").exists()
