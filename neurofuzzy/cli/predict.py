@@ -122,8 +122,8 @@ def _out_path(text: str) -> Path:
 
 
 def _load_predictor(text: str):
-    """A fuzzy predictor from predictor.ts or from a run folder holding one."""
-    from neurofuzzy.export import load_torchscript
+    """A fuzzy predictor from predictor.ts or from a run folder holding one (content hash checked)."""
+    from neurofuzzy.export import load_predictor
 
     path = Path(text)
     if path.is_dir():
@@ -132,7 +132,10 @@ def _load_predictor(text: str):
         path = path / "predictor.ts"
     elif not path.exists():
         raise ValueError(f"{path} does not exist; give predictor.ts or the run folder holding it")
-    m = load_torchscript(path)
+    elif path.suffix.lower() != ".ts":
+        raise ValueError(f"{path}: predict needs the TorchScript predictor (.ts, with rollout and alpha_tube); "
+                         "give predictor.ts or the run folder holding it")
+    m, _ = load_predictor(path)
     missing = [a for a in ("rollout", "alpha_tube", "state_names", "control_names", "param_names", "dt",
                            "fuzzy_nominal") if not hasattr(m, a)]
     if missing:

@@ -1,11 +1,17 @@
-"""Exported fuzzy predictors: the selected model with its metadata, as TorchScript and as ``torch.export``.
+"""Exported predictors: one writer pair and one loader for every producer, both file kinds.
 
-    predictor = FuzzyPredictor(model, fuzzy=..., state_names=..., ...)
-    save_torchscript(predictor, "predictor.ts")      # loads with torch.jit.load, no neurofuzzy needed
-    save_program(predictor, "predictor.pt2", horizon=T)   # loads with torch.export.load, no neurofuzzy needed
+    predictor = FuzzyPredictor(model, fuzzy_lower=..., state_names=..., ...)   # or FuzzyPredictor.from_metadata
+    save_torchscript(predictor, "predictor.ts")             # torch.jit.load works without neurofuzzy
+    save_program(predictor, "predictor.pt2", method="step")  # torch.export program of one model step
+    save_predictor(predictor, "predictor.ts", "predictor.pt2")   # the two above, both files or neither
+    module, metadata = load_predictor("predictor.ts")       # .ts or .pt2: content hash checked, nothing unpickled
+
+ANFIS models are written through the same pair (:func:`neurofuzzy.anfis.export_torchscript` adds their
+description) and read with the same :func:`load_predictor`. :mod:`neurofuzzy.export.safe_load` needs only torch:
+copy it to load a ``.pt2`` safely where neurofuzzy is not installed.
 """
 
-from neurofuzzy.export.files import load_program, load_torchscript, save_program, save_torchscript
+from neurofuzzy.export.files import load_predictor, save_predictor, save_program, save_torchscript
 from neurofuzzy.export.predictor import FuzzyPredictor, box_points
 
-__all__ = ["FuzzyPredictor", "box_points", "save_torchscript", "save_program", "load_torchscript", "load_program"]
+__all__ = ["FuzzyPredictor", "box_points", "save_torchscript", "save_program", "save_predictor", "load_predictor"]

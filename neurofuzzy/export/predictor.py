@@ -43,12 +43,18 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import torch
 from torch import nn
 
+from neurofuzzy.export.files import FILE_KEYS
+
 __all__ = ["FuzzyPredictor", "box_points", "alpha_cut_points", "nest_alpha_envelopes", "PREDICTOR_FORMAT_VERSION",
-           "ENVELOPE_KEYS"]
+           "ENVELOPE_KEYS", "BUILT_IN_KEYS"]
 
 PREDICTOR_FORMAT_VERSION = 1
 MAX_CORNER_PARAMS = 8  # 2^8 + 1 = 257 rollouts per α level; above that a fixed Sobol set of 257 points
 ENVELOPE_KEYS = ("state_lo", "state_hi", "control_lo", "control_hi")
+#: the metadata keys a predictor derives from its arguments (every other key is ``extra_metadata``)
+BUILT_IN_KEYS = ("format", "format_version", "state_names", "control_names", "param_names", "p_dim", "dt",
+                 "epsilon_level", "epsilon_star", "rules", "dtype", "fuzzy", "envelope")
+FORMAT_NAME = "neurofuzzy-fuzzy-predictor"
 
 
 def box_points(n_params: int, *, dtype: torch.dtype = torch.float64) -> torch.Tensor:
@@ -129,6 +135,37 @@ def _json_bounds(v: torch.Tensor) -> List[Optional[float]]:
     return [float(a) if math.isfinite(float(a)) else None for a in v.tolist()]
 
 
+def _dtype_name(d: torch.dtype) -> str:
+    """A dtype's short name ("float32"), TorchScript-compatible."""
+    if d == torch.float32:
+        return "float32"
+    if d == torch.float64:
+        return "float64"
+    if d == torch.float16:
+        return "float16"
+    if d == torch.bfloat16:
+        return "bfloat16"
+    if d == torch.int64:
+        return "int64"
+    if d == torch.int32:
+        return "int32"
+    if d == torch.bool:
+        return "bool"
+    return "a non-float dtype"
+
+
+def _cast_hint(d: torch.dtype) -> str:
+    if d == torch.float32:
+        return ".float()"
+    if d == torch.float64:
+        return ".double()"
+    return ".to(" + _dtype_name(d) + ")"
+
+
+def _shape(t: torch.Tensor) -> str:
+    return "(" + ", ".join([str(n) for n in t.shape]) + ")"
+
+
 class FuzzyPredictor(nn.Module):
     """A trained dynamic fuzzy model with its fuzzy parameter specs and metadata (see the module docstring)."""
 
@@ -158,6 +195,10 @@ class FuzzyPredictor(nn.Module):
             raise ValueError(f"fuzzy specs must each have {n_p} entries (one per parameter {list(param_names)})")
         if bool((lower > nominal).any()) or bool((nominal > upper).any()):
             raise ValueError("fuzzy specs must satisfy p' <= p0 <= p'' for every parameter")
+        clash = sorted(set(extra_metadata or {}) & set(BUILT_IN_KEYS + FILE_KEYS))
+        if clash:
+            raise ValueError(f"extra_metadata may not set {', '.join(clash)}: the predictor derives them from its "
+                             "arguments (or the file writer adds them)")
         self.model = model
         self.register_buffer("fuzzy_lower", lower)
         self.register_buffer("fuzzy_nominal", nominal)
@@ -177,7 +218,7 @@ class FuzzyPredictor(nn.Module):
         self.rules = int(rules)
         self.format_version = PREDICTOR_FORMAT_VERSION
         meta = {
-            "format": "neurofuzzy-fuzzy-predictor", "format_version": PREDICTOR_FORMAT_VERSION,
+            "format": FORMAT_NAME, "format_version": PREDICTOR_FORMAT_VERSION,
             "state_names": self.state_names, "control_names": self.control_names, "param_names": self.param_names,
             "p_dim": n_p, "dt": self.dt, "epsilon_level": self.epsilon_level, "epsilon_star": self.epsilon_star,
             "rules": self.rules, "dtype": str(dtype).replace("torch.", ""),
@@ -190,36 +231,148 @@ class FuzzyPredictor(nn.Module):
         meta.update(extra_metadata or {})
         self.metadata_json = json.dumps(meta, sort_keys=True)
 
+    # ------------------------------------------------------------------ metadata (Python only, not scripted)
+    def metadata(self) -> Dict[str, Any]:
+        """Everything the predictor's files say about it, as a plain JSON-able dict (``metadata_json`` parsed)."""
+        return json.loads(self.metadata_json)
+
+    @classmethod
+    def from_metadata(cls, model: nn.Module, metadata: Dict[str, Any]) -> "FuzzyPredictor":
+        """The predictor of ``model`` described by ``metadata`` (a :meth:`metadata` dict, or a file's metadata from
+        :func:`neurofuzzy.export.load_predictor`: its ``export_method``/``export_horizon`` describe the file and
+        are dropped). Every other key is reproduced: ``from_metadata(m, d).metadata() == d`` less those."""
+        if not isinstance(metadata, dict) or metadata.get("format") != FORMAT_NAME:
+            raise ValueError(f"not a fuzzy predictor's metadata (format {metadata.get('format')!r} is not "
+                             f"{FORMAT_NAME!r})" if isinstance(metadata, dict) else
+                             f"metadata must be a dict, got {type(metadata).__name__}")
+        if metadata.get("format_version") != PREDICTOR_FORMAT_VERSION:
+            raise ValueError(f"predictor metadata format_version {metadata.get('format_version')!r}; this neurofuzzy "
+                             f"reads {PREDICTOR_FORMAT_VERSION}")
+        missing = [k for k in BUILT_IN_KEYS if k not in metadata]
+        if missing:
+            raise ValueError(f"predictor metadata lacks {', '.join(missing)}")
+        names, fz = list(metadata["param_names"]), metadata["fuzzy"]
+        if sorted(fz) != sorted(names):
+            raise ValueError(f"predictor metadata: fuzzy specs for {sorted(fz)} but param_names {names}")
+        env = metadata["envelope"]
+        envelope = None if env is None else {
+            k: [(-math.inf if k.endswith("_lo") else math.inf) if v is None else float(v) for v in env[k]]
+            for k in ENVELOPE_KEYS}
+        pred = cls(model, fuzzy_lower=[fz[n][0] for n in names], fuzzy_nominal=[fz[n][1] for n in names],
+                   fuzzy_upper=[fz[n][2] for n in names], state_names=metadata["state_names"],
+                   control_names=metadata["control_names"], param_names=names, dt=metadata["dt"],
+                   epsilon_level=metadata["epsilon_level"], epsilon_star=metadata["epsilon_star"],
+                   rules=metadata["rules"], envelope=envelope,
+                   extra_metadata={k: v for k, v in metadata.items() if k not in BUILT_IN_KEYS + FILE_KEYS})
+        if pred.metadata()["dtype"] != metadata["dtype"]:
+            raise ValueError(f"the model is {pred.metadata()['dtype']} but the metadata says {metadata['dtype']}; "
+                             f"cast the model (.to(torch.{metadata['dtype']})) first")
+        return pred
+
+    def program_inputs(self, method: str, horizon: int, batch: int = 2) -> Tuple[torch.Tensor, ...]:
+        """Example (x, u, p) for ``torch.export`` of ``step`` (``method="step"``) or of a ``horizon``-step rollout
+        (:func:`neurofuzzy.export.save_program`): batch ``batch``, the nominal p0, a vehicle moving at 1 m/s when
+        there is a state ``u`` (a resting vehicle is a poor example for data-dependent code paths)."""
+        dtype = self.fuzzy_nominal.dtype
+        x = torch.zeros(batch, len(self.state_names), dtype=dtype)
+        if "u" in self.state_names:
+            x[:, self.state_names.index("u")] = 1.0
+        n_u = len(self.control_names)
+        u = torch.zeros(batch, n_u, dtype=dtype) if method == "step" else torch.zeros(batch, horizon, n_u, dtype=dtype)
+        return x, u, self.fuzzy_nominal.expand(batch, self.p_dim).clone()
+
+    # ------------------------------------------------------------------ argument checks (scripted)
+    def _check_dtype(self, t: torch.Tensor, name: str) -> None:
+        want = self.fuzzy_nominal.dtype
+        if not torch.jit.is_scripting():
+            if torch.compiler.is_exporting():  # a program specialises on dtypes: keep the check as a graph op
+                torch.ops.aten._assert_tensor_metadata.default(t, dtype=want)  # "Tensor dtype mismatch!"
+        if t.dtype != want:
+            raise ValueError(name + ": expected " + _dtype_name(want) + " (the predictor's dtype), got "
+                             + _dtype_name(t.dtype) + "; call " + name + _cast_hint(want))
+
+    def _check_state(self, x: torch.Tensor, name: str) -> None:
+        n_x = self.state_lo.shape[0]
+        if x.dim() != 2 or x.shape[1] != n_x:
+            raise ValueError(name + " must have shape (batch, " + str(n_x) + "), one row of the states ["
+                             + ", ".join(self.state_names) + "] per vehicle; got " + _shape(x))
+        self._check_dtype(x, name)
+
+    def _check_controls(self, u: torch.Tensor, x: torch.Tensor, over_time: bool) -> None:
+        n_u = self.control_lo.shape[0]
+        want = "(batch, time, " if over_time else "(batch, "
+        if u.dim() != (3 if over_time else 2) or u.shape[-1] != n_u:
+            raise ValueError("u must have shape " + want + str(n_u) + "), the controls [" + ", ".join(self.control_names)
+                             + "]; got " + _shape(u))
+        if u.shape[0] != x.shape[0]:
+            raise ValueError("u has batch size " + str(u.shape[0]) + " but x has " + str(x.shape[0])
+                             + "; give one control sequence per vehicle")
+        self._check_dtype(u, "u")
+
+    def _check_params(self, p: torch.Tensor, x: torch.Tensor) -> None:
+        if p.dim() != 2 or p.shape[1] != self.p_dim:
+            raise ValueError("p must have shape (batch, " + str(self.p_dim) + "), one row of the parameters ["
+                             + ", ".join(self.param_names) + "] per vehicle; got " + _shape(p)
+                             + " (it is not broadcast; the nominal is fuzzy_nominal.expand(batch, "
+                             + str(self.p_dim) + "))")
+        if p.shape[0] != x.shape[0]:
+            raise ValueError("p has batch size " + str(p.shape[0]) + " but x has " + str(x.shape[0])
+                             + "; give one parameter row per vehicle")
+        self._check_dtype(p, "p")
+
+    def _check_alpha(self, alpha: float) -> None:
+        if not (alpha >= 0.0 and alpha <= 1.0):
+            raise ValueError("alpha must lie in [0, 1] (1: the nominal p0, 0: the support), got " + str(alpha))
+
+    def _check_alphas(self, alphas: torch.Tensor) -> None:
+        if alphas.dim() != 1:
+            raise ValueError("alphas must have shape (alpha,), got " + _shape(alphas))
+        outside = ~((alphas >= 0.0) & (alphas <= 1.0))  # NaN too
+        if bool(outside.any()):
+            raise ValueError("alphas must lie in [0, 1] (1: the nominal p0, 0: the support), got "
+                             + str(float(alphas[outside][0])))
+
+    # ------------------------------------------------------------------ the model (scripted)
     def forward(self, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         return self.rollout(x0, u, p)
 
     @torch.jit.export
     def rollout(self, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """x0 (batch, state), u (batch, time, control), p (batch, param) -> (batch, time + 1, state)."""
+        self._check_state(x0, "x0")
+        self._check_controls(u, x0, True)
+        self._check_params(p, x0)
         return self.model.rollout(x0, u, p)
 
     @torch.jit.export
     def step(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """One model step Δτ: x (batch, state), u (batch, control), p (batch, param) -> (batch, state)."""
+        self._check_state(x, "x")
+        self._check_controls(u, x, False)
+        self._check_params(p, x)
         return self.model.step(x, u, p)
 
     @torch.jit.export
     def alpha_cut(self, alpha: float) -> Tuple[torch.Tensor, torch.Tensor]:
-        """The α-cut box [p'_α, p''_α] of the fuzzy parameter vector: two (param,) tensors."""
+        """The α-cut box [p'_α, p''_α] of the fuzzy parameter vector (α in [0, 1]): two (param,) tensors."""
+        self._check_alpha(alpha)
         lo = self.fuzzy_lower + alpha * (self.fuzzy_nominal - self.fuzzy_lower)
         hi = self.fuzzy_upper - alpha * (self.fuzzy_upper - self.fuzzy_nominal)
         return lo, hi
 
     @torch.jit.export
     def alpha_points(self, alphas: torch.Tensor) -> torch.Tensor:
-        """Parameter vectors on each α-cut box: alphas (alpha,) -> (alpha, points, param)."""
+        """Parameter vectors on each α-cut box: alphas (alpha,) in [0, 1] -> (alpha, points, param)."""
+        self._check_alphas(alphas)
         return alpha_cut_points(self.fuzzy_lower, self.fuzzy_nominal, self.fuzzy_upper, self.unit_points, alphas)
 
     @torch.jit.export
     def alpha_tube(self, x0: torch.Tensor, u: torch.Tensor, alphas: torch.Tensor
                    ) -> Tuple[torch.Tensor, torch.Tensor]:
-        """α-level tube: x0 (batch, state), u (batch, time, control), alphas (alpha,) ->
+        """α-level tube: x0 (batch, state), u (batch, time, control), alphas (alpha,) in [0, 1] ->
         (lower, upper), each (batch, alpha, time + 1, state)."""
+        self._check_state(x0, "x0")
+        self._check_controls(u, x0, True)
         pts = self.alpha_points(alphas)  # (alpha, points, param)
         n_a, n_s = pts.shape[0], pts.shape[1]
         b, t = x0.shape[0], u.shape[1]

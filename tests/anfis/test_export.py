@@ -1,4 +1,6 @@
+import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -7,8 +9,8 @@ import warnings
 import pytest
 import torch
 
-from neurofuzzy.anfis import (ANFIS, MEMBERSHIP_FUNCTIONS, export_program, export_torchscript, load_program,
-                              load_torchscript, script_model)
+from neurofuzzy.anfis import ANFIS, MEMBERSHIP_FUNCTIONS, export_program, export_torchscript, script_model
+from neurofuzzy.export import load_predictor, safe_load
 
 
 def _model(partition="cluster", mf="gbellmf", order=1, tnorm="prod", dtype=torch.float32, outputs=2):
@@ -38,13 +40,14 @@ def test_scripted_and_exported_equal_eager_other_variants(tmp_path, order, tnorm
     with torch.no_grad():
         torch.testing.assert_close(script_model(model)(X), model(X), rtol=0, atol=0)
         export_program(model, tmp_path / "m.pt2")
-        torch.testing.assert_close(load_program(tmp_path / "m.pt2").module()(X), model(X), rtol=1e-6, atol=1e-7)
+        torch.testing.assert_close(load_predictor(tmp_path / "m.pt2")[0](X), model(X), rtol=1e-6, atol=1e-7)
 
 
 def test_exported_program_dynamic_batch(tmp_path):
     model, X = _model("cluster", "gaussmf", dtype=torch.float64)
     path = export_program(model, tmp_path / "m.pt2")
-    prog = load_program(path).module()
+    prog, meta = load_predictor(path)
+    assert meta["format"] == "neurofuzzy.anfis" and meta["n_inputs"] == 3 and meta["input_names"] == ["x1", "x2", "x3"]
     with torch.no_grad():
         for b in (1, 5, 64):
             torch.testing.assert_close(prog(X[:b]), model(X[:b]), rtol=1e-12, atol=1e-12)
@@ -54,17 +57,24 @@ def test_torchscript_metadata_and_no_deprecation_warning(tmp_path):
     model, X = _model()
     with warnings.catch_warnings():
         warnings.simplefilter("error", DeprecationWarning)
-        path = export_torchscript(model, tmp_path / "m.ts", metadata={"input_names": ["a", "b", "c"]})
-        module, meta = load_torchscript(path)
+        path = export_torchscript(model, tmp_path / "m.ts", input_names=["a", "b", "c"], metadata={"source": "t"})
+        module, meta = load_predictor(path)
     assert meta["n_inputs"] == 3 and meta["n_outputs"] == 2 and meta["input_names"] == ["a", "b", "c"]
+    assert meta["output_names"] == ["y1", "y2"] and meta["source"] == "t"
+    # the names and the description are attributes of the module too (what torch.jit.load alone shows)
+    assert module.input_names == ["a", "b", "c"] and module.output_names == ["y1", "y2"]
+    assert json.loads(module.metadata_json) == meta
     rebuilt = ANFIS.from_config(meta["config"])
     rebuilt.load_state_dict(model.state_dict())
     with torch.no_grad():
         torch.testing.assert_close(module(X), rebuilt(X), rtol=0, atol=0)
     bad = tmp_path / "junk.ts"
     bad.write_text("not a model")
-    with pytest.raises(ValueError, match="not a TorchScript model"):
-        load_torchscript(bad)
+    with pytest.raises(ValueError, match="junk.ts: not an exported predictor"):
+        load_predictor(bad)
+    with pytest.raises(ValueError, match=r"input_names must name each of the model's 3 inputs, got 2"):
+        export_torchscript(model, tmp_path / "n.ts", input_names=["a", "b"])
+    assert not (tmp_path / "n.ts").exists()
 
 
 def test_saved_models_run_in_a_fresh_process_without_the_package(tmp_path):
@@ -72,6 +82,7 @@ def test_saved_models_run_in_a_fresh_process_without_the_package(tmp_path):
     export_torchscript(model, tmp_path / "m.ts")
     export_program(model, tmp_path / "m.pt2")
     torch.save(X, tmp_path / "x.pt")
+    shutil.copy(safe_load.__file__, tmp_path / "safe_load.py")  # the README's recipe: a torch-only copy
     site = os.path.dirname(os.path.dirname(torch.__file__))  # torch's site-packages, without .pth processing
     code = textwrap.dedent(f"""
         import sys
@@ -83,10 +94,14 @@ def test_saved_models_run_in_a_fresh_process_without_the_package(tmp_path):
         else:
             raise SystemExit("neurofuzzy is importable: " + str(neurofuzzy.__file__))
         import torch
+        sys.path.insert(0, ".")
+        from safe_load import load
         x = torch.load("x.pt")
         with torch.no_grad():
             torch.save(torch.jit.load("m.ts")(x), "y_ts.pt")
-            torch.save(torch.export.load("m.pt2").module()(x), "y_pt2.pt")
+            f, meta = load("m.pt2")
+            assert meta["n_inputs"] == 3, meta
+            torch.save(f(x), "y_pt2.pt")
         print("ok")
     """)
     # -I: no PYTHONPATH/user site/cwd on sys.path; -S: no site-packages .pth files (the editable install's finder)

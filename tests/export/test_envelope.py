@@ -6,7 +6,7 @@ import math
 import pytest
 import torch
 
-from neurofuzzy.export import FuzzyPredictor, load_program, load_torchscript, save_program, save_torchscript
+from neurofuzzy.export import FuzzyPredictor, load_predictor, save_program, save_torchscript
 from tests.export.blocked import run_without_package
 from tests.export.test_predictor import N_U, N_X, _inputs, _model
 
@@ -65,7 +65,7 @@ def test_scripted_saved_loaded_agrees_with_eager(tmp_path):
     pred, xs, u, _, _ = _rollout_with_envelope()
     moved = u.clone()
     moved[0, 3, 0] = pred.control_lo[0] - 1.0
-    scripted = load_torchscript(save_torchscript(pred, tmp_path / "p.ts"))
+    scripted, _ = load_predictor(save_torchscript(pred, tmp_path / "p.ts"))
     assert scripted.has_envelope and torch.equal(scripted.control_hi, pred.control_hi)
     for margin in (0.0, 0.1, -0.05):
         assert torch.equal(scripted.in_envelope(xs, moved, margin), pred.in_envelope(xs, moved, margin))
@@ -111,11 +111,11 @@ def test_metadata_and_buffers_hold_the_envelope_with_inf_as_null(tmp_path):
     u = torch.zeros(1, 2, 2, dtype=torch.float64)
     assert pred.in_envelope(x, u, 1.0).tolist() == [[True, False]]
     # the torch.export program (forward = rollout only) still exports and carries the envelope in its metadata
-    program, pmeta = load_program(save_program(pred, tmp_path / "p.pt2", horizon=4))
+    program, pmeta = load_predictor(save_program(pred, tmp_path / "p.pt2", horizon=4))
     assert pmeta["envelope"] == meta["envelope"]
     x0, u4, p = _inputs(b=2, t=4)
     with torch.no_grad():
-        assert torch.allclose(program.module()(x0, u4, p), pred.rollout(x0, u4, p), rtol=0, atol=1e-12)
+        assert torch.allclose(program(x0, u4, p), pred.rollout(x0, u4, p), rtol=0, atol=1e-12)
 
 
 def test_without_an_envelope_everything_is_inside():
@@ -147,7 +147,7 @@ def test_shape_mismatch_is_refused_eager_and_scripted(tmp_path):
     traj = torch.cat([xs, xs[:, -1:]], dim=1)  # (batch, time + 1, state): a whole rollout, one too long
     with pytest.raises(ValueError, match=r"pass traj\[:, :-1\] and u"):
         pred.in_envelope(traj, u)
-    scripted = load_torchscript(save_torchscript(pred, tmp_path / "p.ts"))
+    scripted, _ = load_predictor(save_torchscript(pred, tmp_path / "p.ts"))
     with pytest.raises(torch.jit.Error, match=r"pass traj\[:, :-1\] and u"):  # what TorchScript makes of it
         scripted.in_envelope(traj, u)
     with pytest.raises(ValueError, match="state and control counts"):

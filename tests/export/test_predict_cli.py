@@ -236,9 +236,16 @@ def test_bad_paths_give_one_error_line(saved, tmp_path, capsys):
                     "empty is a folder without predictor.ts; give a run folder or the predictor file")
     _one_error_line(capsys, main(["predict", str(tmp_path / "nope.ts"), table, "--out", out]),
                     "nope.ts does not exist; give predictor.ts or the run folder holding it")
-    _one_error_line(capsys, main(["predict", table, table, "--out", out]), "c.csv: not a TorchScript file")
-    other = tmp_path / "linear.ts"
-    torch.jit.save(torch.jit.script(torch.nn.Linear(2, 1)), str(other))
+    _one_error_line(capsys, main(["predict", table, table, "--out", out]),
+                    "c.csv: predict needs the TorchScript predictor (.ts, with rollout and alpha_tube)")
+    (tmp_path / "junk.ts").write_text("time,n\n")
+    _one_error_line(capsys, main(["predict", str(tmp_path / "junk.ts"), table, "--out", out]),
+                    "junk.ts: not an exported predictor (not a zip archive")
+    foreign = tmp_path / "foreign.ts"
+    torch.jit.save(torch.jit.script(torch.nn.Linear(2, 1)), str(foreign))
+    _one_error_line(capsys, main(["predict", str(foreign), table, "--out", out]),
+                    "foreign.ts: no content hash (not written by neurofuzzy")
+    other = save_torchscript(torch.nn.Linear(2, 1), tmp_path / "linear.ts")
     _one_error_line(capsys, main(["predict", str(other), table, "--out", out]),
                     "linear.ts is TorchScript but not a neurofuzzy fuzzy predictor (no rollout, alpha_tube, "
                     "state_names, control_names, param_names, dt, fuzzy_nominal)")
@@ -251,7 +258,7 @@ def test_bad_paths_give_one_error_line(saved, tmp_path, capsys):
     _one_error_line(capsys, main(["predict", str(run), table, "--out", str(tmp_path / "no" / "o.csv")]),
                     f"--out {tmp_path / 'no' / 'o.csv'}: {tmp_path / 'no'} is not an existing folder")
     _one_error_line(capsys, main(["predict", str(run), table, "--out", str(tmp_path)]),
-                    f"--out {tmp_path} is a folder; give a file name")
+                    f"--out {tmp_path} is a folder where a file is needed; give a file name")
     assert not (tmp_path / "o.csv").exists()
 
 

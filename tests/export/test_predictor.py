@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 
-from neurofuzzy.export import FuzzyPredictor, box_points, load_program, load_torchscript, save_program, save_torchscript
+from neurofuzzy.export import FuzzyPredictor, box_points, load_predictor, save_program, save_torchscript
 from neurofuzzy.tms import DynamicModelConfig, FuzzyDynamicModel
 from tests.export.blocked import run_without_package
 
@@ -85,11 +85,12 @@ def test_files_load_without_the_package_and_equal_eager(tmp_path):
         eager_step = pred.step(x0, u[:, 0], p)
         lo, hi = pred.alpha_tube(x0, u, alphas)
     # in this process
-    scripted = load_torchscript(ts)
-    program, meta = load_program(pt2)
+    scripted, ts_meta = load_predictor(ts)
+    program, meta = load_predictor(pt2)
     with torch.no_grad():
         assert torch.equal(scripted.rollout(x0, u, p), eager)
-        assert torch.allclose(program.module()(x0, u, p), eager, rtol=0, atol=1e-12)
+        assert torch.allclose(program(x0, u, p), eager, rtol=0, atol=1e-12)
+    assert ts_meta == pred.metadata() == json.loads(scripted.metadata_json)
     assert meta["export_horizon"] == 7 and meta["param_names"] == ["k", "m", "c"]
     assert json.loads(scripted.metadata_json)["fuzzy"]["m"] == [1.0, 2.0, 3.0]
     # in a process where neurofuzzy cannot be imported
@@ -120,7 +121,10 @@ def test_files_load_without_the_package_and_equal_eager(tmp_path):
 def test_foreign_files_are_refused(tmp_path):
     bad = tmp_path / "bad.ts"
     bad.write_bytes(b"not a model")
-    with pytest.raises(ValueError, match="not a TorchScript file"):
-        load_torchscript(bad)
-    with pytest.raises(ValueError, match="not a torch.export program"):
-        load_program(bad)
+    with pytest.raises(ValueError, match="bad.ts: not an exported predictor"):
+        load_predictor(bad)
+    bad.rename(tmp_path / "bad.pt2")
+    with pytest.raises(ValueError, match="bad.pt2: not an exported predictor"):
+        load_predictor(tmp_path / "bad.pt2")
+    with pytest.raises(ValueError, match=r"unknown predictor file kind '\.pt'; expected \.ts .* or \.pt2"):
+        load_predictor(tmp_path / "x.pt")
