@@ -405,11 +405,11 @@ DSIGMF_TOLERANCE = 1e-9
 
 
 def _dsigmf_gap(p: Sequence[float], rng: Sequence[float]) -> float:
-    """max over [lo, hi] (20001 points) of 2·max(f₂ − f₁, 0): how far |f₁ − f₂| and max(f₁ − f₂, 0) differ."""
+    """max over [lo, hi] (20001 points) of |f₁ − f₂| − max(f₁ − f₂, 0) = max(f₂ − f₁, 0)."""
     x = np.linspace(float(rng[0]), float(rng[1]), 20001)
     with np.errstate(over="ignore"):
         f1, f2 = (1.0 / (1.0 + np.exp(-a * (x - c))) for a, c in ((p[0], p[1]), (p[2], p[3])))
-    return float(2.0 * np.clip(f2 - f1, 0.0, None).max())
+    return float(np.clip(f2 - f1, 0.0, None).max())
 
 
 def _premises(fis: FIS) -> Tuple[List[int], str]:

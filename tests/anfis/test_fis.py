@@ -299,3 +299,15 @@ def test_cli_prints_parameters_writes_fis_and_predicts_from_fis(tmp_path, capsys
     assert main(["anfis", "fit", str(tmp_path / "t.csv"), "--fis", str(tmp_path / "t.csv" / "m.fis"),
                  "--out", str(tmp_path / "n.ts")]) == 2
     assert "--fis" in capsys.readouterr().err and not (tmp_path / "n.ts").exists()
+
+
+def test_negative_gaussian_width_reads_as_its_absolute_value():
+    # MATLAB's gaussmf uses σ², so genfis files with a negative σ (they exist) mean |σ|
+    text = HAND.format(and_="prod", defuzz="wtaver", w2="1").replace("'trimf',[-2 0 2]", "'gaussmf',[-1.5 0]")
+    text = text.replace("'trimf',[0 2 4]", "'gaussmf',[2 2]")
+    fis = FIS.from_text(text, "g.fis")
+    x = torch.rand(20, 2, dtype=torch.float64) * 6 - 2
+    model = fis.to_model()
+    assert float(model.mf.natural()["sigma"][0]) == pytest.approx(1.5, abs=1e-12)
+    with torch.no_grad():
+        assert torch.allclose(model(x), evaluate(fis, x), atol=1e-12)
