@@ -82,6 +82,7 @@ def _fit(args) -> int:
     from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
     check_output_file(args.plot, flag="--plot", example="memberships.png")
     check_output_file(args.out, example="model.ts")
+    check_output_file(args.fis, flag="--fis", example="model.fis")
 
     import copy
 
@@ -92,9 +93,6 @@ def _fit(args) -> int:
 
     if args.epochs < 1:
         raise ValueError(f"--epochs must be at least 1, got {args.epochs}")
-    if args.fis and (Path(args.fis).is_dir() or Path(args.fis).parent.is_file()):
-        raise ValueError(f"--fis {args.fis}: expected a file path in an existing or creatable folder, "
-                         f"got {'a folder' if Path(args.fis).is_dir() else 'a path under a file'}")
     if args.threads:
         torch.set_num_threads(args.threads)
     train = read_table(args.train, min_columns=2, what="training data")
