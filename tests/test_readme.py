@@ -53,15 +53,16 @@ def test_quick_start_snippet(capsys):
 
 
 def test_pipeline_and_predictor_snippets(in_tmp, capsys):
-    code = _block("run_control")
-    assert "ControlRunConfig.from_toml()" in code
+    code = _block("run_pipeline")
+    assert "RunConfig.from_toml()" in code
     scope: dict = {}
-    exec(compile(code.replace("ControlRunConfig.from_toml()", f"ControlRunConfig.from_toml({str(TINY)!r})"),
+    exec(compile(code.replace("RunConfig.from_toml()", f"RunConfig.from_toml({str(TINY)!r})"),
                  "README pipeline", "exec"), scope)
     assert scope["result"].selected is not None
     printed = capsys.readouterr().out.split("\n")[-2].split()
     assert printed[0] == scope["result"].selected.name and float(printed[1]) > 0
-    assert (in_tmp / "out" / "run" / "predictor.ts").is_file() and (in_tmp / "out" / "run" / "predictor.pt2").is_file()
+    run = in_tmp / "out" / "python_run"
+    assert (run / "predictor.ts").is_file() and (run / "predictor.pt2").is_file()
 
     predictor = _block("predictor.ts")
     report = run_without_package(

@@ -23,10 +23,12 @@ Shape:
 
 from __future__ import annotations
 
-from typing import Callable, Dict, Optional, Tuple
+from typing import Callable, Optional, Tuple
 
 import torch
 from torch import Tensor
+
+from neurofuzzy.utils.registry import Registry
 
 __all__ = ["RULE_INITIALISERS", "register_rule_initialiser", "get_rule_initialiser", "kmeans", "fcm", "subtractive"]
 
@@ -142,18 +144,16 @@ def subtractive(z: Tensor, n_rules: int, *, seed: int = 0, radius: float = 0.5, 
 
 
 #: the registry: name -> initialiser(z, n_rules, *, seed, ...) -> (centres, spreads)
-RULE_INITIALISERS: Dict[str, Initialiser] = {"kmeans": kmeans, "fcm": fcm, "subtractive": subtractive}
+RULE_INITIALISERS = Registry("rule initialiser", check=callable, expected="a callable")
+for _name, _fn in {"kmeans": kmeans, "fcm": fcm, "subtractive": subtractive}.items():
+    RULE_INITIALISERS.register(_name, _fn)
 
 
-def register_rule_initialiser(name: str, fn: Initialiser) -> Initialiser:
-    """Add a rule-base initialiser ``fn(z, n_rules, *, seed) -> (centres, spreads)``."""
-    if not callable(fn):
-        raise TypeError(f"register_rule_initialiser({name!r}, ...) needs a callable, got {fn!r}")
-    RULE_INITIALISERS[name] = fn
-    return fn
+def register_rule_initialiser(name: str, fn: Initialiser, *, overwrite: bool = False) -> Initialiser:
+    """Add a rule-base initialiser ``fn(z, n_rules, *, seed) -> (centres, spreads)`` (a taken name raises unless
+    ``overwrite``)."""
+    return RULE_INITIALISERS.register(name, fn, overwrite=overwrite)
 
 
 def get_rule_initialiser(name: str) -> Initialiser:
-    if name not in RULE_INITIALISERS:
-        raise ValueError(f"unknown rule initialiser {name!r}; valid: {sorted(RULE_INITIALISERS)}")
-    return RULE_INITIALISERS[name]
+    return RULE_INITIALISERS.get(name)

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any, Dict, Optional, Tuple, Union
 
-from neurofuzzy.anfis.membership import MEMBERSHIP_FUNCTIONS, get_membership
+from neurofuzzy.anfis.membership import MEMBERSHIP_FUNCTIONS
 from neurofuzzy.anfis.rulebase import DEFAULT_MAX_RULES, check_grid
 from neurofuzzy.anfis.tnorms import get_tnorm
 
@@ -25,8 +25,7 @@ PARTITIONS = ("grid", "cluster")
 
 def mf_key(name: str) -> str:
     """The registry key of a membership family (``"gbell"`` -> ``"gbellmf"``); raises for an unknown name."""
-    get_membership(name)
-    return name if name in MEMBERSHIP_FUNCTIONS else f"{name}mf"
+    return MEMBERSHIP_FUNCTIONS.key(name)
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,8 @@ import math
 from typing import Dict, Sequence, Tuple, Type
 
 import torch
+
+from neurofuzzy.utils.registry import Registry
 from torch import Tensor, nn
 import torch.nn.functional as F
 
@@ -384,23 +386,21 @@ class PiMF(MembershipFunction):
 
 
 #: the registry: MATLAB name -> class
-MEMBERSHIP_FUNCTIONS: Dict[str, Type[MembershipFunction]] = {
-    "trimf": TriMF, "trapmf": TrapMF, "gbellmf": GBellMF, "gaussmf": GaussMF, "gauss2mf": Gauss2MF,
-    "sigmf": SigMF, "dsigmf": DSigMF, "psigmf": PSigMF, "smf": SMF, "zmf": ZMF, "pimf": PiMF,
-}
+MEMBERSHIP_FUNCTIONS = Registry(
+    "membership function", check=lambda c: isinstance(c, type) and issubclass(c, MembershipFunction),
+    expected="a MembershipFunction subclass", aliases=lambda n: f"{n}mf")  # "gbell" stands for "gbellmf"
+for _name, _cls in {"trimf": TriMF, "trapmf": TrapMF, "gbellmf": GBellMF, "gaussmf": GaussMF, "gauss2mf": Gauss2MF,
+                    "sigmf": SigMF, "dsigmf": DSigMF, "psigmf": PSigMF, "smf": SMF, "zmf": ZMF,
+                    "pimf": PiMF}.items():
+    MEMBERSHIP_FUNCTIONS.register(_name, _cls)
 
 
-def register_membership(name: str, cls: Type[MembershipFunction]) -> Type[MembershipFunction]:
-    """Add a membership family to the registry (usable as a decorator argument's target)."""
-    if not (isinstance(cls, type) and issubclass(cls, MembershipFunction)):
-        raise TypeError(f"register_membership({name!r}, ...) needs a MembershipFunction subclass, got {cls!r}")
-    MEMBERSHIP_FUNCTIONS[name] = cls
-    return cls
+def register_membership(name: str, cls: Type[MembershipFunction], *, overwrite: bool = False
+                        ) -> Type[MembershipFunction]:
+    """Add a membership family to the registry (a taken name raises unless ``overwrite``)."""
+    return MEMBERSHIP_FUNCTIONS.register(name, cls, overwrite=overwrite)
 
 
 def get_membership(name: str) -> Type[MembershipFunction]:
     """The class registered as ``name``; ``"gbell"`` is accepted for ``"gbellmf"`` (MATLAB's ``mf`` suffix)."""
-    key = name if name in MEMBERSHIP_FUNCTIONS else f"{name}mf"
-    if key not in MEMBERSHIP_FUNCTIONS:
-        raise ValueError(f"unknown membership function {name!r}; valid: {sorted(MEMBERSHIP_FUNCTIONS)}")
-    return MEMBERSHIP_FUNCTIONS[key]
+    return MEMBERSHIP_FUNCTIONS.get(name)

@@ -13,9 +13,11 @@ Shape:
 
 from __future__ import annotations
 
-from typing import Dict, Type
+from typing import Type
 
 from torch import Tensor, nn
+
+from neurofuzzy.utils.registry import Registry
 
 __all__ = ["TNorm", "ProductTNorm", "MinTNorm", "TNORMS", "register_tnorm", "get_tnorm"]
 
@@ -44,18 +46,16 @@ class MinTNorm(TNorm):
 
 
 #: the registry: name -> class
-TNORMS: Dict[str, Type[TNorm]] = {"prod": ProductTNorm, "min": MinTNorm}
+TNORMS = Registry("t-norm", check=lambda c: isinstance(c, type) and issubclass(c, TNorm),
+                  expected="a TNorm subclass")
+TNORMS.register("prod", ProductTNorm)
+TNORMS.register("min", MinTNorm)
 
 
-def register_tnorm(name: str, cls: Type[TNorm]) -> Type[TNorm]:
-    """Add a t-norm to the registry."""
-    if not (isinstance(cls, type) and issubclass(cls, TNorm)):
-        raise TypeError(f"register_tnorm({name!r}, ...) needs a TNorm subclass, got {cls!r}")
-    TNORMS[name] = cls
-    return cls
+def register_tnorm(name: str, cls: Type[TNorm], *, overwrite: bool = False) -> Type[TNorm]:
+    """Add a t-norm to the registry (a taken name raises unless ``overwrite``)."""
+    return TNORMS.register(name, cls, overwrite=overwrite)
 
 
 def get_tnorm(name: str) -> Type[TNorm]:
-    if name not in TNORMS:
-        raise ValueError(f"unknown t-norm {name!r}; valid: {sorted(TNORMS)}")
-    return TNORMS[name]
+    return TNORMS.get(name)

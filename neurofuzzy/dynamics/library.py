@@ -54,6 +54,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import torch
 
+from neurofuzzy.utils.registry import Registry
+
 from neurofuzzy.dynamics.controls import DepthHeadingAutopilot
 from neurofuzzy.dynamics.maneuvers import make_maneuver
 
@@ -121,11 +123,9 @@ class Envelope:
 
 
 def _check_keys(d: Any, valid: Sequence[str], what: str) -> None:
-    if not isinstance(d, Mapping):
-        raise TypeError(f"{what} must be a table (a mapping), got {type(d).__name__}")
-    unknown = sorted(set(d) - set(valid))
-    if unknown:
-        raise ValueError(f"{what}: unknown key(s) {unknown}; valid keys are {list(valid)}")
+    from neurofuzzy.utils.validate import keys, table
+
+    keys(table(d, what), valid, what)
 
 
 # --- kinds and their registry
@@ -152,23 +152,17 @@ class ManeuverKind:
             raise TypeError("ManeuverKind needs exactly one of schedule (open loop) or law (closed loop), callable")
 
 
-KINDS: dict[str, ManeuverKind] = {}
+#: the registry of maneuver kinds (:class:`neurofuzzy.utils.registry.Registry`)
+KINDS = Registry("maneuver kind", check=lambda v: isinstance(v, ManeuverKind), expected="a ManeuverKind")
 
 
 def register_maneuver_kind(name: str, kind: ManeuverKind, *, overwrite: bool = False) -> ManeuverKind:
     """Register ``kind`` under ``name`` (a duplicate name raises unless ``overwrite``)."""
-    if not isinstance(kind, ManeuverKind):
-        raise TypeError(f"maneuver kind must be a ManeuverKind, got {type(kind).__name__}")
-    if name in KINDS and not overwrite:
-        raise ValueError(f"maneuver kind {name!r} is already registered (pass overwrite=True to replace it)")
-    KINDS[name] = kind
-    return kind
+    return KINDS.register(name, kind, overwrite=overwrite)
 
 
 def _check_kind(name: Any) -> str:
-    if name not in KINDS:
-        raise ValueError(f"unknown maneuver kind {name!r}; valid kinds are {sorted(KINDS)}")
-    return name
+    return KINDS.key(name)
 
 
 # --- random draws (each a float from a torch.Generator)

@@ -135,11 +135,9 @@ def parameter_set(fv: FuzzyVector, method: str = "grid", points: int | Mapping[s
     """
     if not isinstance(fv, FuzzyVector):
         raise TypeError(f"parameter_set expects a FuzzyVector, got {type(fv).__name__}")
-    if method not in SAMPLERS:
-        raise ValueError(f"unknown sampling method {method!r}; valid: {sorted(SAMPLERS)}")
     alpha = check_alpha(alpha)
     max_size = _check_int(max_size, "max_size", 1)
     seed = _check_int(seed, "seed", 0)
-    values, index, used = SAMPLERS[method](fv, alpha, points=points, n=n, seed=seed, max_size=max_size)
+    values, index, used = SAMPLERS.get(method)(fv, alpha, points=points, n=n, seed=seed, max_size=max_size)
     assert values.shape[0] <= max_size, "a sampler returned more than max_size rows"
     return ParameterSet(fv, values, index, method=method, alpha=alpha, seed=seed, points=used, n=n)

@@ -27,30 +27,23 @@ from typing import Callable, Mapping
 
 import numpy as np
 import torch
+
+from neurofuzzy.utils.registry import Registry
 from scipy.stats import qmc
 
-from neurofuzzy.utils.tables import check_exact_names
+from neurofuzzy.utils.validate import exact_names
 
 __all__ = ["SAMPLERS", "register_sampler", "grid_axis"]
 
 Sampler = Callable[..., tuple[torch.Tensor, int, "tuple[int, ...] | None"]]
 
 #: name -> sampler
-SAMPLERS: dict[str, Sampler] = {}
+SAMPLERS = Registry("sampling method", check=callable, expected="a callable sampler")
 
 
-def register_sampler(name: str, fn: Sampler | None = None):
+def register_sampler(name: str, fn: Sampler | None = None, *, overwrite: bool = False):
     """Register ``fn`` under ``name`` (usable as a decorator: ``@register_sampler("halton")``)."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"sampler name must be a non-empty string, got {name!r}")
-
-    def deco(f: Sampler) -> Sampler:
-        if name in SAMPLERS and SAMPLERS[name] is not f:
-            raise ValueError(f"a sampler named {name!r} is already registered")
-        SAMPLERS[name] = f
-        return f
-
-    return deco(fn) if fn is not None else deco
+    return SAMPLERS.register(name, fn, overwrite=overwrite)
 
 
 def grid_axis(lo: float, nominal: float, hi: float, m: int) -> torch.Tensor:
@@ -73,7 +66,7 @@ def grid_axis(lo: float, nominal: float, hi: float, m: int) -> torch.Tensor:
 
 def _grid_counts(names: tuple[str, ...], points) -> list[int]:
     if isinstance(points, Mapping):
-        check_exact_names(points, names, "points per parameter")
+        exact_names(points, names, "points per parameter")
         counts = [points[k] for k in names]
     else:
         counts = [points] * len(names)

@@ -17,7 +17,7 @@ import torch
 
 from neurofuzzy.fuzzy.membership import triangular_membership
 from neurofuzzy.fuzzy.number import TriangularFuzzyNumber, check_alpha
-from neurofuzzy.utils.tables import check_exact_names
+from neurofuzzy.utils.validate import exact_names
 
 __all__ = ["FuzzyVector"]
 
@@ -126,7 +126,7 @@ class FuzzyVector(Mapping[str, TriangularFuzzyNumber]):
         if not isinstance(nominals, Mapping) or not nominals:
             raise ValueError("from_relative needs a non-empty mapping name -> nominal value")
         if isinstance(spread, Mapping):
-            check_exact_names(spread, nominals, "per-name spread", noun="the parameters ")
+            exact_names(spread, nominals, "per-name spread", noun="the parameters ")
             spreads = dict(spread)
         else:
             spreads = {k: spread for k in nominals}

@@ -25,11 +25,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from neurofuzzy.data.checks import check_keys, check_table, choice, integer, real
+from neurofuzzy.utils.validate import ConfigError, choice, integer, keys, real, section, table
 from neurofuzzy.data.config import SimulationConfig
 from neurofuzzy.dynamics import STATE_NAMES
 from neurofuzzy.dynamics.library import KINDS, Envelope
@@ -41,14 +41,14 @@ BASELINES = ("arx", "mlp")
 
 
 def _counts(d: Any, where: str) -> dict[str, int]:
-    check_table(d, where)
+    table(d, where)
     out = {}
     for kind, n in d.items():
         if kind not in KINDS:
-            raise ValueError(f"{where}.{kind}: unknown maneuver kind (valid: {', '.join(sorted(KINDS))})")
+            raise ConfigError(f"{where}.{kind}: unknown maneuver kind (valid: {', '.join(sorted(KINDS))})")  # the key
         out[kind] = integer(n, f"{where}.{kind}", low=0)
     if not sum(out.values()):
-        raise ValueError(f"{where}: draw at least one maneuver")
+        raise ConfigError(f"{where}: draw at least one maneuver")
     return out
 
 
@@ -70,7 +70,7 @@ class LibraryConfig:
             object.__setattr__(self, name, _counts(getattr(self, name), f"library.{name}"))
         seeds = tuple(integer(s, "library.seeds") for s in self.seeds)
         if len(seeds) != 3 or len(set(seeds)) != 3:
-            raise ValueError(f"library.seeds: give three different seeds (train, validation, test), got {list(seeds)}")
+            raise ConfigError(f"library.seeds: give three different seeds (train, validation, test), got {list(seeds)}")
         object.__setattr__(self, "seeds", seeds)
         object.__setattr__(self, "holdout_vectors", integer(self.holdout_vectors, "library.holdout_vectors", low=1))
         object.__setattr__(self, "vector_seed", integer(self.vector_seed, "library.vector_seed"))
@@ -96,11 +96,11 @@ class TubeConfig:
         real(self.spread_factor, "tube.spread_factor", low=0.0, low_open=True)
         real(self.floor, "tube.floor", low=0.0, low_open=True)
         if self.tolerances is not None:
-            check_table(self.tolerances, "tube.tolerances")
+            table(self.tolerances, "tube.tolerances")
             missing = [s for s in STATE_NAMES if s not in self.tolerances]
             extra = [s for s in self.tolerances if s not in STATE_NAMES]
             if missing or extra:
-                raise ValueError(f"tube.tolerances: give every state {list(STATE_NAMES)} once (missing {missing}, "
+                raise ConfigError(f"tube.tolerances: give every state {list(STATE_NAMES)} once (missing {missing}, "
                                  f"unknown {extra})")
             object.__setattr__(self, "tolerances", {s: real(self.tolerances[s], f"tube.tolerances.{s}", low=0.0,
                                                             low_open=True) for s in STATE_NAMES})
@@ -138,7 +138,7 @@ class TMSConfig:
     def __post_init__(self) -> None:
         rules = tuple(integer(r, "tms.rules", low=1) for r in self.rules)
         if not rules or len(set(rules)) != len(rules):
-            raise ValueError(f"tms.rules: give distinct rule counts >= 1, got {list(self.rules)}")
+            raise ConfigError(f"tms.rules: give distinct rule counts >= 1, got {list(self.rules)}")
         object.__setattr__(self, "rules", tuple(sorted(rules)))
         real(self.epsilon_star, "tms.epsilon_star", low=0.0, low_open=True)
         real(self.dt, "tms.dt", low=0.0, low_open=True)
@@ -146,7 +146,7 @@ class TMSConfig:
         integer(self.knots, "tms.knots", low=1)
         for s in self.premise_states:
             if s not in STATE_NAMES:
-                raise ValueError(f"tms.premise_states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
+                raise ConfigError(f"tms.premise_states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
         object.__setattr__(self, "premise_states", tuple(self.premise_states))
         real(self.ridge, "tms.ridge", low=0.0)
         integer(self.max_samples, "tms.max_samples", low=100)
@@ -176,24 +176,15 @@ class ReportConfig:
     def __post_init__(self) -> None:
         for s in self.states:
             if s not in STATE_NAMES:
-                raise ValueError(f"report.states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
+                raise ConfigError(f"report.states: unknown state {s!r} (valid: {', '.join(STATE_NAMES)})")
         alphas = tuple(sorted({real(a, "report.alphas", low=0.0, high=1.0) for a in self.alphas}))
         if not self.states or not alphas:
-            raise ValueError("report: name at least one state and one α level")
+            raise ConfigError("report: name at least one state and one α level")
         object.__setattr__(self, "states", tuple(self.states))
         object.__setattr__(self, "alphas", alphas)
 
     def to_dict(self) -> dict:
         return {"states": list(self.states), "alphas": list(self.alphas)}
-
-
-def _section(cls, d: Any, name: str):
-    check_table(d, name)
-    check_keys(d, [f.name for f in fields(cls)], name)
-    try:
-        return cls(**dict(d))
-    except TypeError as exc:
-        raise ValueError(f"{name}: {exc}") from None
 
 
 _SIM_KEYS = ("description", "vehicle", "fuzzy", "sampling", "simulation")
@@ -216,19 +207,19 @@ def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
     """The TOML at ``path`` with its ``extends`` chain resolved, and the folder relative paths are read from (the
     first file that names a vehicle file, else the file itself)."""
     if path.resolve() in seen:
-        raise ValueError(f"extends: {path} extends itself (a cycle)")
+        raise ConfigError(f"extends: {path} extends itself (a cycle)")
     data = read_toml(path)
     parent = data.pop("extends", None)
     if parent is None:
         return data, path.parent
     if parent == "single_maneuver":
-        raise ValueError("extends: the single-maneuver pipeline was retired (a model of one maneuver is a curve "
+        raise ConfigError("extends: the single-maneuver pipeline was retired (a model of one maneuver is a curve "
                          "fit); use extends = \"default\" and describe the maneuvers of each split in [library]")
     if not isinstance(parent, str) or not parent:
-        raise ValueError(f"extends: expected a file name or \"default\", got {parent!r}")
+        raise ConfigError(f"extends: expected a file name or \"default\", got {parent!r}")
     base_path = default_config_path() if parent == "default" else (path.parent / parent)
     if not base_path.is_file():
-        raise ValueError(f"extends: no such config file {base_path}")
+        raise ConfigError(f"extends: no such config file {base_path}")
     base, base_dir = _read_with_extends(base_path, seen + (path.resolve(),))
     if "file" in data.get("vehicle", {}):
         base_dir = path.parent
@@ -254,34 +245,34 @@ class RunConfig:
         for key, value in (("library.store_every", self.library.store_every), ("tms.dt", self.tms.dt)):
             ratio = value / step
             if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-                raise ValueError(f"{key}: {value} s is not a multiple of simulation.step {step} s")
+                raise ConfigError(f"{key}: {value} s is not a multiple of simulation.step {step} s")
         ratio = self.tms.dt / self.library.store_every
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-            raise ValueError(f"tms.dt: {self.tms.dt} s is not a multiple of library.store_every "
+            raise ConfigError(f"tms.dt: {self.tms.dt} s is not a multiple of library.store_every "
                              f"{self.library.store_every} s")
         if self.tms.dt > self.simulation.simulation.duration:
-            raise ValueError(f"tms.dt: {self.tms.dt} s is longer than simulation.duration")
+            raise ConfigError(f"tms.dt: {self.tms.dt} s is longer than simulation.duration")
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None = None) -> "RunConfig":
-        check_table(d, "config")
+        table(d, "config")
         if "library" not in d:
             hint = (" (a single-maneuver config: that pipeline was retired, since a model of one maneuver is a curve "
                     "fit; start from `extends = \"default\"` and describe the maneuvers of each split in [library])"
                     if "maneuver" in d or "holdout" in d or "infosets" in d else "")
-            raise ValueError("library: missing section [library] (the maneuvers of each split)" + hint)
-        check_keys(d, _SIM_KEYS + ("envelope", "library", "tube", "tms", "report"), "")
+            raise ConfigError("library: missing section [library] (the maneuvers of each split)" + hint)
+        keys(d, _SIM_KEYS + ("envelope", "library", "tube", "tms", "report"), "")
         sim = SimulationConfig.from_dict({k: v for k, v in d.items() if k in _SIM_KEYS}, base_dir=base_dir)
         env = d.get("envelope", {})
-        check_table(env, "envelope")
+        table(env, "envelope")
         try:
             envelope = Envelope.from_dict(env)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"envelope: {exc}") from None
-        return cls(simulation=sim, envelope=envelope, library=_section(LibraryConfig, d["library"], "library"),
-                   tube=_section(TubeConfig, d.get("tube", {}), "tube"),
-                   tms=_section(TMSConfig, d.get("tms", {}), "tms"),
-                   report=_section(ReportConfig, d.get("report", {}), "report"))
+            raise ConfigError(f"envelope: {exc}") from None
+        return cls(simulation=sim, envelope=envelope, library=section(LibraryConfig, d["library"], "library"),
+                   tube=section(TubeConfig, d.get("tube", {}), "tube"),
+                   tms=section(TMSConfig, d.get("tms", {}), "tms"),
+                   report=section(ReportConfig, d.get("report", {}), "report"))
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike | None = None) -> "RunConfig":
@@ -291,7 +282,7 @@ class RunConfig:
             data, base_dir = _read_with_extends(path, ())
             return cls.from_dict(data, base_dir=base_dir)
         except ValueError as exc:
-            raise ValueError(f"{path}: {exc}") from None
+            raise ConfigError(f"{path}: {exc}") from None
 
     def to_dict(self) -> dict:
         sim = self.simulation.to_dict()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-from neurofuzzy.utils import check_table_keys
+from neurofuzzy.utils.validate import integer, keys, real, table
 
 __all__ = ["TrainConfig"]
 
@@ -32,16 +32,11 @@ class TrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _check_int(self, "epochs", 1)
-        _check_int(self, "batch_size", 1)
-        _check_int(self, "checkpoint_every", 1)
-        _check_int(self, "seed", 0)
-        for name, lo in (("lr", 0.0), ("lr_final_ratio", 0.0), ("weight_decay", 0.0), ("grad_clip", 0.0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise TypeError(f"train.{name} must be a finite number, got {v!r}")
-            if v < lo or (name == "lr" and v == 0):
-                raise ValueError(f"train.{name} must be {'>' if name == 'lr' else '>='} {lo}, got {v}")
+        for name, lo in (("epochs", 1), ("batch_size", 1), ("checkpoint_every", 1), ("seed", 0)):
+            integer(getattr(self, name), f"train.{name}", low=lo)
+        real(self.lr, "train.lr", low=0.0, low_open=True)
+        for name in ("lr_final_ratio", "weight_decay", "grad_clip"):
+            real(getattr(self, name), f"train.{name}", low=0.0)
 
     def lr_at(self, epoch: int) -> float:
         lr_f = self.lr * self.lr_final_ratio
@@ -52,12 +47,6 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> "TrainConfig":
-        return cls(**check_table_keys(data, sorted(f.name for f in fields(cls)), "train"))
+        keys(table(data, "train"), [f.name for f in fields(cls)], "train")
+        return cls(**dict(data))
 
-
-def _check_int(obj, name: str, lo: int) -> None:
-    v = getattr(obj, name)
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise TypeError(f"train.{name} must be an integer, got {v!r}")
-    if v < lo:
-        raise ValueError(f"train.{name} must be >= {lo}, got {v}")

@@ -182,4 +182,4 @@ def test_register_custom_family():
         m = MEMBERSHIP_FUNCTIONS["cauchymf"]((1,), dtype=torch.float64)
         assert math.isclose(float(m.membership(torch.tensor([1.0], dtype=torch.float64)).detach()), 0.5)
     finally:
-        del MEMBERSHIP_FUNCTIONS["cauchymf"]
+        MEMBERSHIP_FUNCTIONS.unregister("cauchymf")

@@ -33,7 +33,7 @@ def test_cluster_errors():
         get_rule_initialiser("dbscan")
     with pytest.raises(ValueError, match="8 rules need at least 8 data points"):
         ANFIS.from_clusters(torch.rand(5, 2), 8)
-    with pytest.raises(TypeError, match="needs a callable"):
+    with pytest.raises(TypeError, match=r"^rule initialiser 'x': expected a callable, got int$"):
         register_rule_initialiser("x", 3)
 
 
@@ -47,7 +47,7 @@ def test_custom_initialiser_is_used():
         model = ANFIS.from_clusters(X, 3, init="first_points")
         torch.testing.assert_close(model.mf.natural()["c"], X[:3])
     finally:
-        del RULE_INITIALISERS["first_points"]
+        RULE_INITIALISERS.unregister("first_points")
 
 
 def test_check_grid_counts_and_refuses():

@@ -55,12 +55,12 @@ def test_envelope_validates_and_round_trips():
     with pytest.raises(ValueError, match=r"Envelope\.speed: expected a pair \[lo, hi\] with 0 < lo <= hi m/s, "
                                          r"got \[0.0\]"):
         Envelope(speed=[0.0])
-    with pytest.raises(ValueError, match=r"Envelope: unknown key\(s\) \['rudder'\]; valid keys are \['rudder_deg', "):
+    with pytest.raises(ValueError, match=r"^Envelope\.rudder: unknown key \(valid keys in Envelope: rudder_deg, "):
         Envelope.from_dict({"rudder": 5.0})
 
 
 def test_bad_inputs_raise():
-    with pytest.raises(ValueError, match=r"unknown maneuver kind 'spiral'; valid kinds are \['depth_heading', "):
+    with pytest.raises(ValueError, match=r"unknown maneuver kind 'spiral'; valid: depth_heading, multisine, "):
         draw_maneuvers(ENV, {"spiral": 1}, T40, seed=0)
     with pytest.raises(ValueError, match=r"counts\['prbs'\] must be an integer >= 0, got -1"):
         draw_maneuvers(ENV, {"prbs": -1}, T40, seed=0)
@@ -85,7 +85,7 @@ def test_bad_inputs_raise():
 def test_register_maneuver_kind():
     with pytest.raises(ValueError, match=r"maneuver kind 'prbs' is already registered \(pass overwrite=True"):
         register_maneuver_kind("prbs", KINDS["prbs"])
-    with pytest.raises(TypeError, match="maneuver kind must be a ManeuverKind, got function"):
+    with pytest.raises(TypeError, match="maneuver kind 'hover': expected a ManeuverKind, got function"):
         register_maneuver_kind("hover", lambda: None)
     with pytest.raises(TypeError, match="exactly one of schedule"):
         ManeuverKind(lambda *a: {})
@@ -97,7 +97,7 @@ def test_register_maneuver_kind():
         out = batch.law(2)(1.0, batch.x0_rows(2), torch.zeros(4, 3, dtype=F64))
         assert batch.names == ("hover#0", "hover#1") and out[:, 2].tolist() == [800.0] * 4
     finally:
-        del KINDS["hover"]
+        KINDS.unregister("hover")
 
 
 # --- every kind inside the envelope

@@ -104,7 +104,7 @@ def test_lhs_is_stratified(fv):
 
 def test_argument_errors(fv):
     with pytest.raises(ValueError, match=r"unknown sampling method 'halton'; "
-                                         r"valid: \['grid', 'lhs', 'random', 'sobol'"):
+                                         r"valid: grid, lhs, random, sobol$"):
         parameter_set(fv, method="halton")
     with pytest.raises(ValueError, match="method 'sobol' needs n"):
         parameter_set(fv, method="sobol")
@@ -190,4 +190,4 @@ def test_register_sampler():
         with pytest.raises(ValueError, match="already registered"):
             register_sampler("corners_test", lambda *a, **k: None)
     finally:
-        SAMPLERS.pop("corners_test")
+        SAMPLERS.unregister("corners_test")

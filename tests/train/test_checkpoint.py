@@ -55,11 +55,11 @@ def test_pickled_code_is_never_executed(tmp_path):
 
 
 def test_train_config_validation():
-    with pytest.raises(ValueError, match=r"train.lr must be > 0"):
+    with pytest.raises(ValueError, match=r"^train\.lr: expected a number in \(0, inf\], got 0$"):
         TrainConfig(lr=0.0)
-    with pytest.raises(TypeError, match=r"train.epochs must be an integer"):
+    with pytest.raises(ValueError, match=r"^train\.epochs: expected an integer, got float 2\.5$"):
         TrainConfig(epochs=2.5)
-    with pytest.raises(ValueError, match="unknown key.*epoch_count"):
+    with pytest.raises(ValueError, match=r"^train\.epoch_count: unknown key \(valid keys in train: epochs, lr, "):
         TrainConfig.from_dict({"epoch_count": 3})
     cfg = TrainConfig(epochs=10, lr=1.0, lr_final_ratio=0.1)
     assert cfg.lr_at(0) == pytest.approx(1.0) and cfg.lr_at(10) == pytest.approx(0.1)
