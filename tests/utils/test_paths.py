@@ -53,7 +53,7 @@ for check, path in ((check_output_file, ro + "/x.pt"), (check_output_folder, ro 
 """
 
 
-def read_only_folder_run(tmp_path, script):
+def read_only_folder_run(tmp_path, script, cwd=ROOT):
     """Run ``script FOLDER`` with FOLDER read-only for it: mode 0o555 for a normal user; for root (whom modes do not
     stop) a read-only tmpfs in a private mount namespace (``unshare -m``). Returns (folder, completed process), or
     skips the test when neither is possible."""
@@ -64,14 +64,14 @@ def read_only_folder_run(tmp_path, script):
         os.chmod(ro, 0o555)
         try:
             return ro, subprocess.run([sys.executable, "-c", script, str(ro)], capture_output=True, text=True,
-                                      timeout=120, cwd=ROOT, env=env)
+                                      timeout=120, cwd=cwd, env=env)
         finally:
             os.chmod(ro, 0o755)
     if shutil.which("unshare") is None:
         pytest.skip("running as root without unshare: no way to make a folder read-only for this process")
     cmd = ["unshare", "-m", "sh", "-c", f'mount -t tmpfs -o ro,size=64k tmpfs "{ro}" && exec "$0" -c "$1" "{ro}"',
            sys.executable, script]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT, env=env)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=cwd, env=env)
     if res.returncode != 0 and ("mount" in res.stderr or "unshare" in res.stderr):
         pytest.skip(f"running as root and no private read-only mount here ({res.stderr.strip()[-80:]})")
     return ro, res
