@@ -2,11 +2,9 @@
 
 Commands a_c = [delta_r,c, delta_s,c, n_c] are clipped to |delta| <= delta_max (15 deg) and |n| <= n_max
 (1525 rpm); the actual values follow a' = (sat(a_c) - a) / T with T = T_delta (0.1 s) for the fins and T_n
-(1.0 s) for the propeller. Because the lag tracks a clipped target, actual values that start inside the
-limits stay
-inside them. The lag states are integrated together with the vehicle state (rows 12-14 of the augmented state
-in
-:mod:`neurofuzzy.dynamics.rhs`), so a Runge-Kutta method keeps its order.
+(1.0 s) for the propeller. Because the lag tracks a clipped target, actual values that start inside the limits
+stay inside them. The lag states are integrated together with the vehicle state (rows 12-14 of the augmented
+state in :mod:`neurofuzzy.dynamics.rhs`), so a Runge-Kutta method keeps its order.
 
 Shape:
     ``limits`` is ``(control, batch)``; commands ``(..., control, batch)``.

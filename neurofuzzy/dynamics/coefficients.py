@@ -4,15 +4,12 @@ Names follow ``shared/reference/remus100.md`` (Fossen 2021, §8.4.2). Two kinds:
 
 - **primary** coefficients have a REMUS 100 default and must be present in a vehicle TOML file;
 - **derived** coefficients (``m``, ``I_x``, ``W``, ``B``, the added-mass factors ``k1``, ``k2``, ``k_prime``,
-fin
-  positions and areas) are computed from the primary ones (see :func:`neurofuzzy.dynamics.vehicle.derive`)
-  unless
-  given explicitly, in which case the given value wins and everything derived from it follows it
+  fin positions and areas) are computed from the primary ones (see :func:`neurofuzzy.dynamics.vehicle.derive`)
+  unless given explicitly, in which case the given value wins and everything derived from it follows it
   (overriding ``m`` changes ``I_x``, ``W`` and ``B``; overriding ``W`` changes ``B``).
 
-The range of each coefficient is a closed interval ``[low, high]`` used to validate user input; it is meant
-to catch
-unit mistakes (degrees for radians, mm for m), not to encode physics.
+The range of each coefficient is a closed interval ``[low, high]`` used to validate user input; it is meant to
+catch unit mistakes (degrees for radians, mm for m), not to encode physics.
 """
 
 from __future__ import annotations
@@ -27,7 +24,7 @@ _INF = math.inf
 
 @dataclass(frozen=True)
 class Coefficient:
-    """One named coefficient: ``unit``, valid closed range ``[low, high]``, description, and REMUS default
+    """One named coefficient: ``unit``, valid closed range ``[low, high]``, description and REMUS 100 default
     (``None`` for a derived coefficient)."""
 
     name: str

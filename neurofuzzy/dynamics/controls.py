@@ -2,9 +2,8 @@
 
 Both are accepted by :func:`neurofuzzy.dynamics.simulate`. A schedule holds commanded [delta_r, delta_s, n]
 (rad, rad, rpm) at sample times, zero-order held; a control law is any callable
-``law(t: float, x: (batch, 12), actuators: (batch, 3)) -> (batch, 3)`` of batched torch code, evaluated at
-the start
-of each step and held over it.
+``law(t: float, x: (batch, 12), actuators: (batch, 3)) -> (batch, 3)`` of batched torch code, evaluated at the
+start of each step and held over it.
 
 :class:`DepthHeadingAutopilot` (stateless PD loops, so it can be evaluated at any step without memory)::
 
@@ -14,12 +13,11 @@ of each step and held over it.
     n = n_ref
 
 z_d(t), psi_d(t) are piecewise-constant reference steps. With no integral action a vehicle that is not
-neutrally
-buoyant keeps a small depth offset.
+neutrally buoyant keeps a small depth offset.
 
 Shape:
-    schedule ``commands`` ``(time, control)`` or ``(batch, time, control)``; law input ``x`` ``(batch,
-    state)``.
+    schedule ``commands`` ``(time, control)`` or ``(batch, time, control)``; law input ``x``
+    ``(batch, state)``, ``actuators`` ``(batch, control)``, output ``(batch, control)``.
 """
 
 from __future__ import annotations
@@ -36,8 +34,7 @@ __all__ = ["ControlSchedule", "DepthHeadingAutopilot", "step_reference"]
 class ControlSchedule:
     """Commanded [delta_r, delta_s, n] at times ``t`` (seconds, increasing), zero-order held.
 
-    ``commands`` is ``(N+1, 3)`` or ``(Q, N+1, 3)``; ``t`` ``(N+1,)``, or ``None`` meaning "the simulation's
-    t".
+    ``commands`` is ``(N+1, 3)`` or ``(Q, N+1, 3)``; ``t`` ``(N+1,)``, or ``None`` meaning "the simulation's t".
     """
 
     commands: torch.Tensor
@@ -79,8 +76,7 @@ class ControlSchedule:
 
 
 def step_reference(steps: tuple[tuple[float, float], ...], t: float) -> float:
-    """Value of a piecewise-constant reference ``((t_0, v_0), (t_1, v_1), ...)`` at time ``t`` (v_0 before
-    t_0)."""
+    """Value of a piecewise-constant reference ``((t_0, v_0), (t_1, v_1), ...)`` at time ``t`` (v_0 before t_0)."""
     value = steps[0][1]
     for t_i, v_i in steps:
         if t >= t_i:

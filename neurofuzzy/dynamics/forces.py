@@ -1,8 +1,7 @@
 """Hydrodynamic and actuator forces of the REMUS 100 model, elementwise on (batch,) tensors.
 
 Each function takes body velocities and the per-vehicle constants that :mod:`neurofuzzy.dynamics.params`
-precomputes (products of coefficients folded once per simulation), and returns force components in N, moments
-in
+precomputes (products of coefficients folded once per simulation), and returns force components in N, moments in
 N m. Propeller speed ``n`` is in rpm, angles in rad.
 
 Shape:
@@ -73,9 +72,9 @@ def propeller(n, U, a_T, b_T, a_K, b_K):
 
         X = a_T |n| n + b_T U max(n, 0),  K = a_K |n| n + b_K U max(n, 0)
 
-    with a_T = rho D_p^4 K_T0 / 60^2 and b_T = rho D_p^3 wake_factor (K_Tmax - K_T0) / (J_max 60) (torque:
-    D_p^5,
-    D_p^4 and K_Q); the linear-in-J term acts only for n > 0, as in the reference. Returns ``(X, K)``."""
+    with a_T = rho D_p^4 K_T0 / 60^2 and b_T = rho D_p^3 wake_factor (K_Tmax - K_T0) / (J_max 60) (the torque
+    uses D_p^5, D_p^4 and K_Q); the linear-in-J term acts only for n > 0, as in the reference.
+    Returns ``(X, K)``."""
     n_abs = n.abs()
     n_pos = torch.relu(n)
     return a_T * n_abs * n + b_T * U * n_pos, a_K * n_abs * n + b_K * U * n_pos
@@ -84,8 +83,8 @@ def propeller(n, U, a_T, b_T, a_K, b_K):
 def fins(u, v, w, delta_r, delta_s, q_r, q_s):
     """Rudder and stern-plane lift and drag, q_r = rho A_r CL_delta_r / 2, q_s = rho A_s CL_delta_s / 2:
 
-        Y_r = -q_r (u^2 + v^2) delta_r,  Z_s = -q_s (u^2 + w^2) delta_s,  X_r = Y_r delta_r,  X_s = Z_s
-        delta_s
+        Y_r = -q_r (u^2 + v^2) delta_r,  Z_s = -q_s (u^2 + w^2) delta_s
+        X_r = Y_r delta_r,  X_s = Z_s delta_s
 
     Returns ``(X_r + X_s, Y_r, Z_s)``."""
     Y_r = -q_r * (u * u + v * v) * delta_r

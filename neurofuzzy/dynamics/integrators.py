@@ -1,19 +1,15 @@
 """Explicit Runge-Kutta integrators as Butcher tableaus, and their registry.
 
 Controls are held over each step of the time grid (zero-order hold), so the right-hand side ``f(y)`` is
-autonomous
-inside one interval [t_k, t_k+1]; an integrator advances ``y`` across one interval of length ``H``:
+autonomous inside one interval [t_k, t_k+1]; an integrator advances ``y`` across one interval of length ``H``:
 
 - a fixed-step method takes one step of size H: ``y + H sum_i b_i k_i``, ``k_i = f(y + H sum_j a_ij k_j)``;
 - an adaptive method (``dopri5``: Dormand-Prince 5(4), error per trajectory, one shared step size for the
-batch,
-  controller h <- h min(5, max(0.2, 0.9 err^-1/5))) takes as many sub-steps as its tolerances need and lands
-  on
-  t_k+1 exactly, so it still returns states at the requested times.
+  batch, controller h <- h min(5, max(0.2, 0.9 err^(-1/5)))) takes as many sub-steps as its tolerances need
+  and lands on t_k+1 exactly, so it still returns states at the requested times.
 
 Registered: ``euler`` (order 1, for illustration), ``rk4`` (classic, order 4), ``rk5`` (Dormand-Prince
-5th-order
-weights, fixed step), ``dopri5`` (adaptive). ``register_integrator(name, integrator)`` adds one.
+5th-order weights, fixed step), ``dopri5`` (adaptive). ``register_integrator(name, integrator)`` adds one.
 
 Shape:
     ``y`` is ``(state, batch)``; ``active`` is ``(batch,)`` bool.
@@ -72,8 +68,8 @@ class ButcherTableau:
         return out
 
     def step_rows(self, f: Callable[[tuple], tuple], y: tuple, h) -> tuple:
-        """One step on a tuple of rows (``f`` maps rows to rows): the form ``torch.compile`` fuses into one
-        pointwise loop."""
+        """One step on a tuple of ``(batch,)`` rows (``f`` maps rows to rows): the form that ``torch.compile``
+        fuses into one pointwise loop."""
         ks: list[tuple] = []
         for row in self.a:
             ks.append(f(self._combine_rows(y, ks, row, h)))

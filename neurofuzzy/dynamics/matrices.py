@@ -1,19 +1,15 @@
 """The textbook dense matrices of eq. 3 (Fossen's vector form), batched: M_RB, M_A, M, C_RB, C_A, D, g, J.
 
 They are written straight from ``shared/reference/remus100.md`` with generic 6x6 algebra (H(r), S(r), the
-C(M, nu)
-formula, the Munk-moment zeroing) and serve as the readable reference that the fast right-hand side
-(:mod:`neurofuzzy.dynamics.rhs`, explicit sparse structure) is tested against, and as the generic-bmm
-baseline of
-``benchmarks/simulate.py``.
+C(M, nu) formula, the Munk-moment zeroing) and serve as the readable reference that the fast right-hand side
+(:mod:`neurofuzzy.dynamics.rhs`, explicit sparse structure) is tested against.
 
     M = M_RB + M_A,  M_RB = H(r_bg)^T diag(m, m, m, I_x, I_y, I_z) H(r_bg),  H(r) = [[I3, S(r)^T], [0, I3]]
     C(M, nu) = [[0, -S(d1)], [-S(d1), -S(d2)]],  d1 = M11 nu1 + M12 nu2,  d2 = M21 nu1 + M22 nu2
 
 Shape:
-    vehicle coefficients broadcast to ``(batch,)``; ``nu``, ``eta`` are ``(batch, 6)``; matrices ``(batch, 6,
-    6)``;
-    ``g`` is ``(batch, 6)``.
+    vehicle coefficients broadcast to ``(batch,)``; ``nu``, ``eta`` are ``(batch, 6)``; matrices
+    ``(batch, 6, 6)``; ``g`` is ``(batch, 6)``.
 """
 
 from __future__ import annotations
@@ -75,8 +71,8 @@ def mass(vehicle: Vehicle, batch: int = 1, dtype=torch.float64) -> torch.Tensor:
 
 
 def coriolis(M: torch.Tensor, nu: torch.Tensor) -> torch.Tensor:
-    """C(M, nu) = [[0, -S(d1)], [-S(d1), -S(d2)]] for a symmetric M.  Shape: (batch,6,6), (batch,6) ->
-    (batch,6,6)."""
+    """C(M, nu) = [[0, -S(d1)], [-S(d1), -S(d2)]] for a symmetric M.
+    Shape: (batch, 6, 6), (batch, 6) -> (batch, 6, 6)."""
     d = (M @ nu.unsqueeze(-1)).squeeze(-1)  # (batch, 6) = [d1, d2]
     S1, S2 = skew(d[:, :3]), skew(d[:, 3:])
     C = torch.zeros_like(M)

@@ -2,8 +2,7 @@
 
 :func:`pack` turns a :class:`~neurofuzzy.dynamics.vehicle.Vehicle` into a :class:`VehicleParams` of (batch,)
 tensors: the inverse of the constant mass matrix M (block structure, see below), the Coriolis products, the
-damping
-diagonal, and the force constants. The right-hand side then needs only elementwise algebra.
+damping diagonal, and the force constants. The right-hand side then needs only elementwise algebra.
 
 With r_bg = [0, 0, z_g] and a diagonal M_A, M couples only (u, q) and (v, p)::
 

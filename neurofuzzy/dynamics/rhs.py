@@ -1,15 +1,14 @@
 """The fast right-hand side of eq. 3 with actuator lags: elementwise algebra on the explicit matrix structure.
 
-The augmented state (15) is the vehicle state (12) followed by the actual actuator values [delta_r, delta_s,
-n]::
+The augmented state (15) is the vehicle state (12) followed by the actual actuator values
+[delta_r, delta_s, n]::
 
     M nu' = tau + tau_liftdrag + tau_crossflow - (C_RB(nu) + C_A(nu) + D(nu)) nu - g(eta)      (eq. 3)
     eta'  = J(eta) nu,      a' = (sat(a_c) - a) / T       (T = T_delta for the fins, T_n for the propeller)
 
 C(nu) nu is written out for r_bg = [0, 0, z_g] and diagonal M_A (Munk terms zeroed), e.g. its surge entry is
 m (q w - r v + z_g p r); M^-1 uses the block structure of :mod:`neurofuzzy.dynamics.params`. The dense
-textbook form
-in :mod:`neurofuzzy.dynamics.matrices` is the reference the tests compare this with.
+textbook form in :mod:`neurofuzzy.dynamics.matrices` is the reference the tests compare this with.
 
 Shape:
     ``y`` is ``(state, batch)`` with state = 15 (state-major, so each component is a contiguous row);

@@ -2,20 +2,30 @@
 
     traj = simulate(vehicle, x0, controls, t, method="rk4")
 
-Q is broadcast from the vehicle's tensor coefficients, ``x0`` and ``controls`` (all that are batched must
-agree). The augmented state [x (12), actuators (3)] is integrated by the chosen integrator over each interval
-of ``t``; after every interval each trajectory is checked (finite, |theta| < pitch_limit) and a failed one is
-frozen and given a status code (see :mod:`neurofuzzy.dynamics.status`). ``strict=True`` raises
-:class:`SimulationError` instead.
+Q is broadcast from the vehicle's tensor coefficients, ``x0`` and ``controls`` (all that are batched must agree).
+The augmented state [x (12), actuators (3)] is integrated by the chosen integrator over each interval of ``t``;
+after every interval each trajectory is checked (finite, |theta| < pitch_limit) and a failed one is frozen and given
+a status code (see :mod:`neurofuzzy.dynamics.status`). ``strict=True`` raises :class:`SimulationError` instead.
 
-Controls are zero-order held: the command at t_k acts over [t_k, t_k+1) (a law is evaluated at t_k with the
-state and actual actuator values there). Commands are saturated before the lag. The actuators start at
-``actuator0`` (saturated) if given, else at the first saturated command (for a law: its value at t_0 with
-actuators at zero).
+Controls are zero-order held: the command at t_k acts over [t_k, t_k+1) (a law is evaluated at t_k with the state
+and actual actuator values there). Commands are saturated before the lag. The actuators start at ``actuator0``
+(saturated) if given, else at the first saturated command (for a law: its value at t_0 with actuators at zero).
 
-Speed: the right-hand side is elementwise (Q,) algebra (:mod:`neurofuzzy.dynamics.rhs`); the per-step work,
-integrator stages and status check included, is one function that ``compile=True`` hands to ``torch.compile``
-(fixed-step methods, uniform t). See ``benchmarks/simulate.py``.
+What is kept: ``record_every=k`` keeps the time points t_0, t_k, t_2k, ..., t_N (k must divide N), so a long run of
+many vehicles stores only the samples that are used; the trajectory's ``t`` is that subgrid.
+
+Speed (``compile``, see ``benchmarks/simulate.py``):
+
+- ``"auto"`` (default): fixed-step ``rk4`` in float64 runs in the C kernel of :mod:`neurofuzzy.dynamics.kernel`
+  (built once per machine, about a second; whole trajectories per vehicle, threads over slices of the batch);
+  everything else, or a machine without a C compiler, runs the tensor path;
+- ``False``: the tensor path: the right-hand side is elementwise (Q,) algebra (:mod:`neurofuzzy.dynamics.rhs`),
+  one batched operation after another; any integrator, float32 or float64;
+- ``True``: the tensor path's step through ``torch.compile`` (fixed-step methods, uniform t; the first call of a
+  process compiles, tens of seconds);
+- ``"kernel"``: the C kernel, or a ``ValueError`` saying why it cannot run.
+
+Threads: the call picks its intra-op threads from Q (:mod:`neurofuzzy.utils.threads`); ``threads=`` overrides.
 
 Shape:
     ``x0`` ``(batch, 12)`` or ``(12,)``; ``t`` ``(time,)``; ``controls`` ``(time, 3)``, ``(batch, time, 3)``, a
@@ -35,7 +45,8 @@ import torch
 from neurofuzzy.dynamics.actuators import actuator_limits, saturate
 from neurofuzzy.dynamics.controls import ControlSchedule
 from neurofuzzy.dynamics.forces import strip_positions
-from neurofuzzy.dynamics.integrators import Integrator, get_integrator
+from neurofuzzy.dynamics.integrators import FixedStep, Integrator, get_integrator
+from neurofuzzy.dynamics.kernel import kernel_flags, load_kernel, run_kernel
 from neurofuzzy.dynamics.params import VehicleParams, pack
 from neurofuzzy.dynamics.rhs import rhs, rhs_rows
 from neurofuzzy.dynamics.status import (STATUS_NAMES, STATUS_NONFINITE, STATUS_OK, STATUS_PITCH_SINGULAR,
@@ -44,11 +55,18 @@ from neurofuzzy.dynamics.terms import Terms
 from neurofuzzy.dynamics.trajectory import Trajectory
 from neurofuzzy.dynamics.vehicle import Vehicle
 from neurofuzzy.utils import Progress
+from neurofuzzy.utils.threads import intra_op_threads, threads_for
 
-__all__ = ["simulate", "DEFAULT_PITCH_LIMIT"]
+__all__ = ["simulate", "DEFAULT_PITCH_LIMIT", "KERNEL_THREAD_CROSSOVER", "TENSOR_THREAD_CROSSOVER"]
 
 #: |theta| at which a trajectory is stopped as pitch-singular (T_zyx has 1/cos theta)
 DEFAULT_PITCH_LIMIT = math.radians(85.0)
+
+#: Q from which the C kernel integrates slices of the batch on every core by default (below it one thread); its
+#: threads take small blocks of vehicles in turn, so a busy core slows the call down by at most its share
+KERNEL_THREAD_CROSSOVER = 64
+#: Q from which the tensor path uses torch's intra-op threads on every core (below it one: see benchmarks/threads.py)
+TENSOR_THREAD_CROSSOVER = 50_000
 
 ControlLaw = Callable[[float, torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -162,13 +180,14 @@ def _law_commands(law: ControlLaw, t: float, y: torch.Tensor, Q: int, dtype) -> 
 # ---------------------------------------------------------------------------------------------------
 def simulate(vehicle: Vehicle, x0, controls, t, *, method: str | Integrator = "rk4", actuator0=None,
              strict: bool = False, dtype: torch.dtype = torch.float64, progress: bool = False,
-             terms: Terms = Terms(), pitch_limit: float = DEFAULT_PITCH_LIMIT, compile: bool = False
-             ) -> Trajectory:
+             terms: Terms = Terms(), pitch_limit: float = DEFAULT_PITCH_LIMIT, compile: bool | str = "auto",
+             record_every: int = 1, threads: int | None = None) -> Trajectory:
     """Integrate Q vehicles over the time grid ``t``; see the module docstring.
 
-    ``terms`` switches model terms off (``Terms.conservative()``: D = g = tau = 0); ``compile=True`` runs the
-    step through ``torch.compile`` (first call compiles, tens of seconds); ``strict=True`` raises
-    :class:`SimulationError` naming the first failed trajectory and time."""
+    ``terms`` switches model terms off (``Terms.conservative()``: D = g = tau = 0); ``compile`` picks the engine
+    (``"auto"``, ``False``, ``True``, ``"kernel"``); ``record_every=k`` keeps every k-th time point;
+    ``threads`` fixes the thread count; ``strict=True`` raises :class:`SimulationError` naming the first failed
+    trajectory and time."""
     if dtype not in (torch.float32, torch.float64):
         raise ValueError(f"dtype must be torch.float64 or torch.float32, got {dtype}")
     if not isinstance(vehicle, Vehicle):
@@ -177,9 +196,14 @@ def simulate(vehicle: Vehicle, x0, controls, t, *, method: str | Integrator = "r
         raise TypeError(f"terms must be a Terms, got {type(terms).__name__}")
     if not 0 < pitch_limit < math.pi / 2:
         raise ValueError(f"pitch_limit must be in (0, pi/2) rad, got {pitch_limit}")
+    if compile not in (True, False, "auto", "kernel"):
+        raise ValueError(f"compile must be 'auto', False, True or 'kernel', got {compile!r}")
     integrator = get_integrator(method)
     t = _as_time(t)
     N = t.numel() - 1
+    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1 or N % record_every:
+        raise ValueError(f"record_every must be a positive integer that divides the number of steps N = {N}, "
+                         f"got {record_every!r}")
     x0 = _as_x0(x0, dtype)
     law = controls if callable(controls) and not isinstance(controls, (torch.Tensor, ControlSchedule)) else None
     cmd_sched = None if law is not None else _as_schedule(controls, t, dtype)
@@ -189,74 +213,154 @@ def simulate(vehicle: Vehicle, x0, controls, t, *, method: str | Integrator = "r
     Q = _batch_size(vehicle=vehicle.batch_size, x0=x0.shape[0] if x0.ndim == 2 else None,
                     controls=cmd_sched.shape[0] if cmd_sched is not None and cmd_sched.ndim == 3 else None,
                     actuator0=a0.shape[0] if a0 is not None and a0.ndim == 2 else None)
+    kernel = _kernel_for(compile, integrator, dtype)
+    with intra_op_threads(Q, threads, crossover=TENSOR_THREAD_CROSSOVER):
+        run = _Run(vehicle, Q, dtype, t, record_every, pitch_limit)
+        run.start(x0, a0, law, cmd_sched)
+        bar = Progress(N, f"simulate Q={Q} {integrator.name}{' (kernel)' if kernel else ''}", enabled=progress)
+        if kernel is not None:
+            n_threads = threads_for(Q, threads, crossover=KERNEL_THREAD_CROSSOVER)
+            run.integrate_kernel(kernel, terms, law, cmd_sched, bar, strict, n_threads)
+        else:
+            run.integrate_tensor(integrator, terms, law, cmd_sched, bar, strict, compile is True)
+        bar.update(N - bar.n)
+        bar.close()
+        return run.finish(law, cmd_sched, strict, integrator.name)
 
-    p = pack(vehicle, Q, dtype)
-    xi = strip_positions(dtype)
-    limits = actuator_limits(p)  # (3, Q)
-    y = torch.empty(15, Q, dtype=dtype)
-    y[:12] = x0.T if x0.ndim == 2 else x0.unsqueeze(1)
-    if law is None:
-        cmd_all = cmd_sched.transpose(-1, -2).expand(Q, 3, N + 1) if cmd_sched.ndim == 3 else \
-            cmd_sched.T.unsqueeze(0).expand(Q, 3, N + 1)
-        cmd_all = cmd_all.permute(2, 1, 0).contiguous()  # (time, 3, Q)
-        sat_all = saturate(cmd_all, limits)
-    else:
-        cmd_all = torch.empty(N + 1, 3, Q, dtype=dtype)
-    first_raw = None  # a law's first commands, when they had to be evaluated to start the actuators
-    if a0 is not None:
-        y[12:] = saturate((a0.T if a0.ndim == 2 else a0.unsqueeze(1)).expand(3, Q), limits)
-    elif law is None:
-        y[12:] = sat_all[0]
-    else:  # actuators start at the law's first (saturated) command, evaluated with actuators at zero
-        y[12:] = 0.0
-        first_raw = _law_commands(law, float(t[0]), y, Q, dtype)
-        y[12:] = saturate(first_raw, limits)
 
-    status = torch.zeros(Q, dtype=torch.int8)
-    bad0 = y[4].abs() >= pitch_limit
-    status[bad0] = STATUS_PITCH_SINGULAR
-    ok, n_ok = ~bad0, torch.zeros(Q, dtype=torch.int64)
-    out = _Recorder(N, Q, dtype)
-    out.record(0, y)
-    h_all = (t[1:] - t[:-1]).tolist()
-    step = _stepper(integrator, terms, float(pitch_limit), p, xi, t, compile)
+def _kernel_for(compile, integrator: Integrator, dtype: torch.dtype):
+    """The C kernel when ``compile`` asks for it and it applies (rk4, float64, a compiler), else ``None``."""
+    if compile not in ("auto", "kernel"):
+        return None
+    why = None
+    if not (isinstance(integrator, FixedStep) and integrator.tableau == get_integrator("rk4").tableau):
+        why = f"it integrates with rk4 only (method is {integrator.name!r})"
+    elif dtype != torch.float64:
+        why = f"it computes in float64 only (dtype is {dtype})"
+    fn = None if why else load_kernel()
+    if fn is None and why is None:
+        why = "no C compiler could build it on this machine (set CC, or NEUROFUZZY_NO_KERNEL=0)"
+    if why and compile == "kernel":
+        raise ValueError(f"compile='kernel' cannot run: {why}; use compile='auto' or False")
+    return fn
 
-    bar = Progress(N, f"simulate Q={Q} {integrator.name}", enabled=progress)
-    chunk = max(1, N // 100)
-    with contextlib.ExitStack() as stack:
-        for k in range(N):
-            if k == 1 and compile and law is None and not integrator.adaptive:
-                # compiled and guard-checked on the first call; later calls have inputs of the same shapes,
-                # dtypes
-                # and strides, so dynamo's per-call guard evaluation is skipped (about 15 % of a step at Q =
-                # 729)
-                stack.enter_context(torch.compiler.set_stance("default", skip_guard_eval_unsafe=True))
-            if law is None:
-                c = sat_all[k]
+
+class _Run:
+    """The state of one ``simulate`` call: inputs, the integration loop of either engine, the records."""
+
+    def __init__(self, vehicle: Vehicle, Q: int, dtype: torch.dtype, t: torch.Tensor, every: int, pitch_limit: float):
+        self.Q, self.dtype, self.t, self.every, self.pitch_limit = Q, dtype, t, every, float(pitch_limit)
+        self.N = t.numel() - 1
+        self.p = pack(vehicle, Q, dtype)
+        self.limits = actuator_limits(self.p)  # (3, Q)
+        R = self.N // every + 1
+        self.states = torch.empty(Q, R, 12, dtype=dtype)
+        self.actuators = torch.empty(Q, R, 3, dtype=dtype)
+        self.law_cmds = None  # a law's commands at the recorded times, (R, 3, Q)
+        self.first_raw = None  # a law's first commands, when they had to be evaluated to start the actuators
+
+    def start(self, x0, a0, law, cmd_sched) -> None:
+        Q, dtype, limits = self.Q, self.dtype, self.limits
+        y = torch.empty(15, Q, dtype=dtype)
+        y[:12] = x0.T if x0.ndim == 2 else x0.unsqueeze(1)
+        if a0 is not None:
+            y[12:] = saturate((a0.T if a0.ndim == 2 else a0.unsqueeze(1)).expand(3, Q), limits)
+        elif law is None:
+            y[12:] = saturate(self._commands(cmd_sched, 0), limits)
+        else:  # actuators start at the law's first (saturated) command, evaluated with actuators at zero
+            y[12:] = 0.0
+            self.first_raw = _law_commands(law, float(self.t[0]), y, Q, dtype)
+            y[12:] = saturate(self.first_raw, limits)
+        if law is not None:
+            self.law_cmds = torch.empty(self.states.shape[1], 3, Q, dtype=dtype)
+        self.status = torch.zeros(Q, dtype=torch.int8)
+        self.bad0 = y[4].abs() >= self.pitch_limit
+        self.status[self.bad0] = STATUS_PITCH_SINGULAR
+        self.n_ok = torch.zeros(Q, dtype=torch.int64)
+        self.y = y
+        self.states[:, 0], self.actuators[:, 0] = y[:12].T, y[12:].T
+
+    def _commands(self, cmd_sched: torch.Tensor, k: int) -> torch.Tensor:
+        """Raw commands at time index k.  Shape: (3, Q) (a shared schedule broadcast)."""
+        c = cmd_sched[:, k].T if cmd_sched.ndim == 3 else cmd_sched[k].unsqueeze(1)
+        return c.expand(3, self.Q)
+
+    def _law_step(self, law, k: int) -> torch.Tensor:
+        raw = self.first_raw if (k == 0 and self.first_raw is not None) else \
+            _law_commands(law, float(self.t[k]), self.y, self.Q, self.dtype)
+        if k % self.every == 0:
+            self.law_cmds[k // self.every] = raw
+        return raw
+
+    def integrate_kernel(self, fn, terms: Terms, law, cmd_sched, bar, strict: bool, n_threads: int) -> None:
+        P = self.p.stacked().contiguous()
+        xi = strip_positions(torch.float64).flatten().contiguous()
+        hs = (self.t[1:] - self.t[:-1]).contiguous()
+        y, flags, N, r = self.y.contiguous(), kernel_flags(terms), self.N, 1
+        step = 1 if law is not None else max(1, N // 100)
+        for s in range(0, N, step):
+            e = min(N, s + step)
+            if law is not None:
+                cmds = self._law_step(law, s).unsqueeze(0).contiguous()  # (1, 3, Q)
+            elif cmd_sched.ndim == 3:
+                cmds = cmd_sched[:, s:e].permute(1, 2, 0).contiguous()  # (steps, 3, Q)
             else:
-                raw = first_raw if (k == 0 and first_raw is not None) else \
-                    _law_commands(law, float(t[k]), y, Q, dtype)
-                cmd_all[k] = raw
-                c = saturate(raw, limits)
-            y, ok, status, n_ok = step(y, c, h_all[k], ok, status, n_ok)
-            out.record(k + 1, y)
-            if (k + 1) % chunk == 0:
-                bar.update(chunk)
-                if strict and not bool(ok.all()):
+                cmds = cmd_sched[s:e].unsqueeze(-1).contiguous()  # (steps, 3, 1)
+            r += run_kernel(fn, y, cmds, P, xi, hs[s:e], self.status, self.n_ok, self.pitch_limit, flags,
+                            self.every, s, self.states, self.actuators, r, n_threads)
+            if e % max(1, N // 100) == 0 or e == N:
+                bar.update(e - bar.n)
+                if strict and bool((self.status != STATUS_OK).any()):
                     break
-    bar.update(N - bar.n)
-    bar.close()
-    if law is not None:
-        cmd_all[N] = _law_commands(law, float(t[N]), y, Q, dtype)
+        self.y, self.recorded = y, r
 
-    fail_index = torch.where(status == STATUS_OK, -1, torch.where(bad0, 0, n_ok + 1))
-    if strict and bool((status != STATUS_OK).any()):
-        _raise_first_failure(status, fail_index, t)
-    states, actuators = out.finish()
-    commands = cmd_all.permute(2, 0, 1).contiguous() if law is not None else \
-        cmd_sched.expand(Q, N + 1, 3).contiguous()
-    return Trajectory(t=t, states=states, commands=commands, actuators=actuators,
-                      status=status, fail_index=fail_index, method=integrator.name)
+    def integrate_tensor(self, integrator: Integrator, terms: Terms, law, cmd_sched, bar, strict: bool,
+                         compile: bool) -> None:
+        xi = strip_positions(self.dtype)
+        h_all = (self.t[1:] - self.t[:-1]).tolist()
+        step = _stepper(integrator, terms, self.pitch_limit, self.p, xi, self.t, compile)
+        y, ok, status, n_ok = self.y, ~self.bad0, self.status, self.n_ok
+        out = _Recorder(self.states, self.actuators, self.every)
+        chunk = max(1, self.N // 100)
+        with contextlib.ExitStack() as stack:
+            for k in range(self.N):
+                if k == 1 and compile and law is None and not integrator.adaptive:
+                    # compiled and guard-checked on the first call; later calls have inputs of the same shapes,
+                    # dtypes and strides, so dynamo's per-call guard evaluation is skipped (about 15 % of a step
+                    # at Q = 729)
+                    stack.enter_context(torch.compiler.set_stance("default", skip_guard_eval_unsafe=True))
+                self.y = y
+                raw = self._law_step(law, k) if law is not None else self._commands(cmd_sched, k)
+                c = saturate(raw, self.limits).contiguous()
+                y, ok, status, n_ok = step(y, c, h_all[k], ok, status, n_ok)
+                out.record(k + 1, y)
+                if (k + 1) % chunk == 0:
+                    bar.update(chunk)
+                    if strict and not bool(ok.all()):
+                        break
+        self.y, self.status, self.n_ok = y, status, n_ok
+        self.recorded = out.finish()
+
+    def finish(self, law, cmd_sched, strict: bool, method: str) -> Trajectory:
+        Q, N, every = self.Q, self.N, self.every
+        R = self.states.shape[1]
+        if self.recorded < R:  # a strict early stop: the unrecorded rows repeat the last recorded one
+            self.states[:, self.recorded:] = self.states[:, self.recorded - 1: self.recorded]
+            self.actuators[:, self.recorded:] = self.actuators[:, self.recorded - 1: self.recorded]
+        if law is not None:
+            self.law_cmds[R - 1] = _law_commands(law, float(self.t[N]), self.y, Q, self.dtype)
+        status = self.status
+        grid_fail = torch.where(status == STATUS_OK, -1, torch.where(self.bad0, 0, self.n_ok + 1))
+        if strict and bool((status != STATUS_OK).any()):
+            _raise_first_failure(status, grid_fail, self.t)
+        # on the recorded grid: the first recorded index at or after the first state that could not be computed
+        fail_index = torch.where(grid_fail < 0, -1, torch.div(grid_fail + every - 1, every, rounding_mode="floor"))
+        if law is not None:
+            commands = self.law_cmds.permute(2, 0, 1).contiguous()
+        else:
+            commands = cmd_sched[..., ::every, :].expand(Q, R, 3).contiguous()
+        return Trajectory(t=self.t[::every].contiguous(), states=self.states, commands=commands,
+                          actuators=self.actuators, status=status, fail_index=fail_index, method=method)
 
 
 def _stepper(integrator, terms, pitch_limit, p, xi, t, compile):
@@ -281,18 +385,20 @@ def _stepper(integrator, terms, pitch_limit, p, xi, t, compile):
 
 
 class _Recorder:
-    """Collects the augmented state per time index into the output layout (batch, time, ...), a chunk of steps at
+    """Collects every ``every``-th augmented state into the output layout (batch, time, ...), a chunk of records at
     a time (a per-step strided write, or one transpose at the end, is several times slower)."""
 
     CHUNK = 64
 
-    def __init__(self, N: int, Q: int, dtype: torch.dtype):
-        self.states = torch.empty(Q, N + 1, 12, dtype=dtype)
-        self.actuators = torch.empty(Q, N + 1, 3, dtype=dtype)
-        self.buf = torch.empty(self.CHUNK, 15, Q, dtype=dtype)
-        self.start, self.n = 0, 0  # time index of buf[0], rows filled
+    def __init__(self, states: torch.Tensor, actuators: torch.Tensor, every: int):
+        self.states, self.actuators, self.every = states, actuators, every
+        Q = states.shape[0]
+        self.buf = torch.empty(self.CHUNK, 15, Q, dtype=states.dtype)
+        self.start, self.n = 1, 0  # record index of buf[0] (index 0, the initial state, is written already)
 
     def record(self, k: int, y: torch.Tensor) -> None:
+        if k % self.every:
+            return
         self.buf[self.n] = y
         self.n += 1
         if self.n == self.CHUNK:
@@ -305,14 +411,10 @@ class _Recorder:
             self.actuators[:, sl] = blk[:, 12:].permute(2, 0, 1)
             self.start, self.n = self.start + self.n, 0
 
-    def finish(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """(states, actuators); time indices never recorded (a strict early stop) repeat the last recorded
-        one."""
+    def finish(self) -> int:
+        """Flush; the number of records written (index 0 included)."""
         self.flush()
-        if self.start < self.states.shape[1]:
-            self.states[:, self.start:] = self.states[:, self.start - 1: self.start]
-            self.actuators[:, self.start:] = self.actuators[:, self.start - 1: self.start]
-        return self.states, self.actuators
+        return self.start
 
 
 def _raise_first_failure(status: torch.Tensor, fail_index: torch.Tensor, t: torch.Tensor) -> None:

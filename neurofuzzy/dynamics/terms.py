@@ -1,8 +1,8 @@
 """Which terms of eq. 3 the right-hand side includes: a documented switch for physics checks.
 
-``Terms()`` is the full model. ``Terms.conservative()`` keeps only the Coriolis-centripetal term (D = g = tau
-= 0):
-then M nu' = -C(nu) nu and, C being skew-symmetric, the kinetic energy (1/2) nu^T M nu is conserved.
+``Terms()`` is the full model. ``Terms.conservative()`` keeps only the Coriolis-centripetal term
+(D = g = tau = 0): then M nu' = -C(nu) nu and, C being skew-symmetric, the kinetic energy (1/2) nu^T M nu is
+conserved.
 """
 
 from __future__ import annotations

@@ -1,14 +1,12 @@
 """An immutable, validated set of named vehicle coefficients, each a float or a (Q,) tensor.
 
-A :class:`Vehicle` with tensor-valued coefficients stands for Q vehicles at once (one per parameter vector of
-the
+A :class:`Vehicle` with tensor-valued coefficients stands for Q vehicles at once (one per parameter vector of the
 set S_p): :func:`neurofuzzy.dynamics.simulate` integrates all of them in one batched call.
 
 Shape:
     every tensor coefficient is ``(batch,)`` float64 on the CPU; all of them share one ``batch`` = Q.
 
-Derivation (``shared/reference/remus100.md``), a = L/2, b = D/2; a given derived value wins over its formula
-and
+Derivation (``shared/reference/remus100.md``), a = L/2, b = D/2; a given derived value wins over its formula and
 the later formulas use it::
 
     m = (4/3) pi rho a b^2         I_x = (2/5) m b^2        I_y = I_z = (1/5) m (a^2 + b^2)

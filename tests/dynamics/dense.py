@@ -1,11 +1,10 @@
-"""Eq. 3 in the textbook dense form: ``nu' = M^-1 (tau - (C_RB + C_A + D) nu - g)``, ``eta' = J(eta) nu``.
+"""Eq. 3 in the textbook dense form, a test reference: ``nu' = M^-1 (tau - (C_RB + C_A + D) nu - g)``,
+``eta' = J(eta) nu``.
 
 A second, independent transcription of ``shared/reference/remus100.md``: the dense 6x6 matrices of
-:mod:`neurofuzzy.dynamics.matrices`, the forces re-typed from the reference with the raw coefficients (no
-folded
-constants), and ``M^-1`` by a linear solve. It is slow (generic bmm of mostly zeros) and exists to check the
-fast
-right-hand side (:mod:`neurofuzzy.dynamics.rhs`) and as the baseline of ``benchmarks/simulate.py``.
+:mod:`neurofuzzy.dynamics.matrices`, the forces re-typed from the reference with the raw coefficients (no folded
+constants), and ``M^-1`` by a matrix inverse. It is slow (generic bmm of mostly zeros) and exists only to check the
+fast right-hand side (:mod:`neurofuzzy.dynamics.rhs`), so it lives with the tests.
 
 Shape:
     ``y`` ``(batch, 15)`` = [eta (6), nu (6), actuators (3)]; ``cmd`` ``(batch, 3)`` saturated commands;

@@ -6,7 +6,7 @@ import torch
 
 from neurofuzzy.dynamics import Terms, remus100
 from neurofuzzy.dynamics import matrices as mt
-from neurofuzzy.dynamics.dense import DenseModel
+from tests.dynamics.dense import DenseModel
 from neurofuzzy.dynamics.forces import strip_positions
 from neurofuzzy.dynamics.params import pack
 from neurofuzzy.dynamics.rhs import rhs

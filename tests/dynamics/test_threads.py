@@ -1,0 +1,61 @@
+"""neurofuzzy.utils.threads: who decides the intra-op thread count, and that the caller's setting comes back."""
+
+import pytest
+import torch
+
+from neurofuzzy.utils import threads as th
+
+
+@pytest.fixture(autouse=True)
+def _clean(monkeypatch):
+    for var in (th.THREADS_ENV, "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(var, raising=False)
+    before = torch.get_num_threads()
+    torch.set_num_threads(th._TORCH_DEFAULT)
+    yield
+    th.set_threads(None)
+    torch.set_num_threads(before)
+
+
+def test_by_the_work():
+    assert th.threads_for(10, crossover=100) == 1
+    assert th.threads_for(100, crossover=100) == th._TORCH_DEFAULT
+
+
+def test_order_explicit_override_env_user(monkeypatch):
+    monkeypatch.setenv(th.THREADS_ENV, "3")
+    assert th.threads_for(10) == 3
+    th.set_threads(2)
+    assert th.threads_for(10) == 2
+    assert th.threads_for(10, threads=5) == 5
+    th.set_threads(None)
+    monkeypatch.delenv(th.THREADS_ENV)
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert th.threads_for(10**9) == torch.get_num_threads()  # the user's environment is honoured
+
+
+def test_a_user_set_num_threads_wins():
+    torch.set_num_threads(th._TORCH_DEFAULT + 1)
+    assert th.threads_for(1) == th._TORCH_DEFAULT + 1
+
+
+def test_context_restores_the_callers_setting():
+    before = torch.get_num_threads()
+    with th.intra_op_threads(1, crossover=10) as n:
+        assert n == 1 and torch.get_num_threads() == 1
+    assert torch.get_num_threads() == before
+    with pytest.raises(RuntimeError):
+        with th.intra_op_threads(1, threads=2):
+            assert torch.get_num_threads() == 2
+            raise RuntimeError("inside")
+    assert torch.get_num_threads() == before
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
+def test_bad_counts_are_refused(bad, monkeypatch):
+    with pytest.raises(ValueError, match=r"must be a positive integer number of threads"):
+        th.threads_for(1, threads=bad)
+    if str(bad) != "2":  # "2" in the environment is a valid count
+        monkeypatch.setenv(th.THREADS_ENV, str(bad))
+        with pytest.raises(ValueError, match=r"\$NEUROFUZZY_THREADS must be a positive integer"):
+            th.threads_for(1)
