@@ -20,6 +20,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("config", metavar="CONFIG.toml", help="simulation config (see experiments/simulate_remus100.toml)")
     p.add_argument("--out", required=True, metavar="PATH", help="dataset file to write (e.g. out/remus100.pt)")
+    p.add_argument("--record-step", type=float, metavar="S", default=None,
+                   help="store one state every S seconds (a multiple of the step; overrides simulation.record_step; "
+                        "default: the config's, else every step)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (the final summary line is still printed)")
     p.set_defaults(func=run)
 
@@ -35,6 +38,8 @@ def run(args: argparse.Namespace) -> int:
     if out.is_dir():
         raise CLIError(f"--out {out} is a directory; give a file name, e.g. {out / 'dataset.pt'}")
     cfg = SimulationConfig.from_toml(args.config)
+    if args.record_step is not None:
+        cfg = _with_record_step(cfg, args.record_step)
     start = time.perf_counter()
     if launched_by_torchrun():  # each rank simulates its rows of S_p, rank 0 gathers and saves
         from neurofuzzy.distributed import distributed_simulate_dataset as simulate_dataset  # noqa: F811
@@ -52,7 +57,20 @@ def run(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     q, failed = len(ds), {k: v for k, v in ds.status_counts().items() if k != "ok"}
     tail = "" if not failed else " (" + ", ".join(f"{k}: {v}" for k, v in failed.items()) + ")"
-    h = float(ds.t[1] - ds.t[0])
-    print(f"wrote {out}: Q = {q} trajectories, N = {ds.steps} steps of h = {h:g} s, {ds.n_ok}/{q} ok{tail} "
-          f"[{elapsed:.1f} s]")
+    sim = cfg.simulation
+    kept = "" if sim.record_every == 1 else f", stored every {sim.record_step:g} s ({ds.t.shape[0]} time points)"
+    print(f"wrote {out}: Q = {q} trajectories, N = {sim.steps} steps of h = {sim.step:g} s{kept}, {ds.n_ok}/{q} "
+          f"ok{tail} [{elapsed:.1f} s]")
     return 0
+
+
+def _with_record_step(cfg, record_step: float):
+    """``cfg`` with ``simulation.record_step`` replaced (validated like the config file's value)."""
+    from dataclasses import replace
+
+    from neurofuzzy.cli import CLIError
+
+    try:
+        return replace(cfg, simulation=replace(cfg.simulation, record_step=record_step))
+    except ValueError as exc:
+        raise CLIError(f"--record-step: {exc}") from None

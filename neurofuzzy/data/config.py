@@ -22,6 +22,7 @@
     [simulation]
     duration = 60.0                   # s
     step = 0.02                       # s, fixed integration step h (duration must be a multiple)
+    record_step = 0.5                 # s, keep one state every 0.5 s (a multiple of step; default: every step)
     method = "rk4"
     dtype = "float64"                 # or "float32"
     strict = false                    # true: raise on the first failed trajectory
@@ -312,7 +313,9 @@ def _check_plain(value: Any, where: str) -> None:
 # ----------------------------------------------------------------------------------------------------- [simulation]
 @dataclass(frozen=True)
 class IntegrationConfig:
-    """The ``[simulation]`` table: time grid t = 0, h, ..., duration; integrator; dtype; initial state."""
+    """The ``[simulation]`` table: time grid t = 0, h, ..., duration; integrator; dtype; initial state; which times
+    are stored (``record_step``: one state every record_step seconds, t = 0, r, 2r, ..., duration; ``None``: every
+    step). A dataset keeps only what later stages use: the model's sample time and the ellipsoids' times."""
 
     duration: float = 60.0
     step: float = 0.02
@@ -320,6 +323,7 @@ class IntegrationConfig:
     dtype: str = "float64"
     strict: bool = False
     x0: Mapping[str, float] = field(default_factory=dict)
+    record_step: float | None = None
 
     def __post_init__(self) -> None:
         from neurofuzzy.dynamics import STATE_NAMES
@@ -332,6 +336,15 @@ class IntegrationConfig:
         if abs(n * self.step - self.duration) > 1e-9 * self.duration:
             raise ValueError(f"simulation.duration: {self.duration} s is not a multiple of simulation.step "
                              f"{self.step} s")
+        if self.record_step is not None:
+            rs = real(self.record_step, "simulation.record_step", low=0.0, low_open=True)
+            k = round(rs / self.step)
+            if k < 1 or abs(k * self.step - rs) > 1e-9 * rs:
+                raise ValueError(f"simulation.record_step: {rs} s is not a multiple of simulation.step {self.step} s")
+            if n % k:
+                raise ValueError(f"simulation.record_step: {rs} s does not divide simulation.duration "
+                                 f"{self.duration} s")
+            object.__setattr__(self, "record_step", rs)
         string(self.method, "simulation.method")
         import neurofuzzy.dynamics as dynamics
 
@@ -353,6 +366,11 @@ class IntegrationConfig:
         """N, the number of integration steps (N + 1 time points)."""
         return round(self.duration / self.step)
 
+    @property
+    def record_every(self) -> int:
+        """Integration steps per stored time point (1: every step)."""
+        return 1 if self.record_step is None else round(self.record_step / self.step)
+
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "IntegrationConfig":
         check_table(d, "simulation")
@@ -360,8 +378,11 @@ class IntegrationConfig:
         return cls(**dict(d))
 
     def to_dict(self) -> dict:
-        return {"duration": self.duration, "step": self.step, "method": self.method, "dtype": self.dtype,
-                "strict": self.strict, "x0": dict(self.x0)}
+        out = {"duration": self.duration, "step": self.step, "method": self.method, "dtype": self.dtype,
+               "strict": self.strict, "x0": dict(self.x0)}
+        if self.record_step is not None:
+            out["record_step"] = self.record_step
+        return out
 
 
 # ----------------------------------------------------------------------------------------------------- top level

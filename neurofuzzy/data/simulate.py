@@ -72,9 +72,9 @@ def simulate_rows(cfg: SimulationConfig, params: ParameterSet, a: int, b: int, p
     t = torch.arange(sim.steps + 1, dtype=torch.float64).mul(sim.step).to(dtype)  # (time,)
     if b <= a:
         def empty(k: int) -> torch.Tensor:
-            return torch.zeros((0, t.shape[0], k), dtype=dtype)
+            return torch.zeros((0, t[::sim.record_every].shape[0], k), dtype=dtype)
 
-        return {"t": t, "states": empty(len(STATE_NAMES)), "commands": empty(len(CONTROL_NAMES)),
+        return {"t": t[::sim.record_every].contiguous(), "states": empty(len(STATE_NAMES)), "commands": empty(len(CONTROL_NAMES)),
                 "actuators": empty(len(CONTROL_NAMES)), "status": torch.zeros(0, dtype=torch.int8)}
     base = build_vehicle(cfg.vehicle)
     rows = {name: params.values[a:b, i].clone() for i, name in enumerate(params.names)}  # (rows,) each
@@ -84,7 +84,7 @@ def simulate_rows(cfg: SimulationConfig, params: ParameterSet, a: int, b: int, p
         raise ValueError(f"fuzzy: the parameter set gives an invalid vehicle: {exc}") from None
     controls = make_maneuver(cfg.maneuver.name, t, **dict(cfg.maneuver.params))
     traj = simulate(vehicles, _initial_state(cfg, dtype), controls, t, method=sim.method, strict=sim.strict,
-                    dtype=dtype, progress=progress)
+                    dtype=dtype, progress=progress, record_every=sim.record_every)
     q = b - a
 
     def expand(x: torch.Tensor) -> torch.Tensor:  # a shared schedule (time, control) -> per trajectory

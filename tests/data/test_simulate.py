@@ -93,7 +93,8 @@ def test_cli_out_is_a_directory(tmp_path, capsys):
     cfg = tmp_path / "job.toml"
     cfg.write_text(TINY_TOML)
     assert main(["simulate", str(cfg), "--out", str(tmp_path)]) == 2
-    assert "is a directory" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "is a directory" in err or "is a folder where a file is needed" in err  # (the output-path check's words)
 
 
 def test_cli_strict_failure_is_one_line(tmp_path, capsys, monkeypatch):
@@ -119,3 +120,24 @@ def test_float32_and_sobol(tmp_path):
     assert len(ds) == 5 and ds.nominal_index == 0 and ds.states.dtype == torch.float32 and ds.n_ok == 5
     back = load_dataset(ds.save(tmp_path / "f32.pt"))
     assert torch.equal(back.states, ds.states) and back.states.dtype == torch.float32
+
+
+def test_record_step_keeps_every_kth_state(tiny_dataset, tmp_path, capsys):
+    d = tomllib.loads(TINY_TOML)
+    d["simulation"]["record_step"] = 0.25
+    cfg = SimulationConfig.from_dict(d)
+    assert cfg.simulation.record_every == 5 and SimulationConfig.from_dict(cfg.to_dict()) == cfg
+    ds = simulate_dataset(cfg, progress=False)
+    assert ds.t.tolist() == pytest.approx([0.0, 0.25, 0.5, 0.75, 1.0])
+    for name in ("states", "actuators", "commands"):
+        assert torch.equal(getattr(ds, name), getattr(tiny_dataset, name)[:, ::5]), name
+    # the command line overrides the config
+    job = tmp_path / "tiny.toml"
+    job.write_text(TINY_TOML)
+    out = tmp_path / "r.pt"
+    assert main(["simulate", str(job), "--out", str(out), "--quiet", "--record-step", "0.5"]) == 0
+    line = capsys.readouterr().out
+    assert "N = 20 steps of h = 0.05 s, stored every 0.5 s (3 time points)" in line
+    assert load_dataset(out).states.shape == (9, 3, 12)
+    assert main(["simulate", str(job), "--out", str(out), "--quiet", "--record-step", "0.07"]) == 2
+    assert "--record-step: simulation.record_step: 0.07 s is not a multiple" in capsys.readouterr().err
