@@ -14,7 +14,7 @@ tms            :class:`~neurofuzzy.tms.ModelSpaceResult`  simulate
 proximity      :class:`~.proximity.ProximityResult`   simulate, tms
 infosets       :class:`~neurofuzzy.tms.InfosetAgreement`  simulate, tms
 export         :class:`~.export.ExportedPredictor`    simulate, tms
-report         the ``summary.json`` document          simulate, tms, proximity, infosets, export
+report         :class:`~.report.Report`               simulate, tms, proximity, infosets, export
 =============  =====================================  ===========================================================
 
 A stage marked ``everywhere`` runs on every rank (its work is spread by the executor:
@@ -104,9 +104,9 @@ def run_pipeline(config: RunConfig, out_dir: str | os.PathLike, *, resume: bool 
         return None
     space = outputs["tms"]
     record.mark_times(seconds)
-    ctx.say(report.final_line(outputs["report"]))
-    return RunResult(out_dir=out, results=space.results, selected=space.selected, summary=outputs["report"],
-                     seconds=seconds)
+    ctx.say(report.final_line(outputs["report"].document))
+    return RunResult(out_dir=out, results=space.results, selected=space.selected,
+                     summary=outputs["report"].document, seconds=seconds)
 
 
 def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[str, float]]:

@@ -10,6 +10,7 @@ run's own files.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -24,10 +25,23 @@ from neurofuzzy.tms.infoset_agreement import InfosetAgreement
 from neurofuzzy.tms.model_space import ModelSpaceResult
 from neurofuzzy.tms.selection import REPORTING, SELECTING, SPLITS, CandidateResult
 
-__all__ = ["run", "load", "build_summary", "candidates_of", "table_markdown", "final_line", "SELECTION_RULE",
+__all__ = ["Report", "run", "load", "build_summary", "candidates_of", "table_markdown", "final_line", "SELECTION_RULE",
            "SUMMARY_FORMAT"]
 
 SUMMARY_FORMAT = "neurofuzzy-run-summary"
+
+
+@dataclass(frozen=True, eq=False)
+class Report:
+    """The stage's output: the ``summary.json`` document as written (its candidates read back by
+    :func:`candidates_of`) and the files written, relative to the run folder."""
+
+    document: dict
+    files: tuple[str, ...]
+
+    @property
+    def candidates(self) -> list[CandidateResult]:
+        return candidates_of(self.document)
 
 SELECTION_RULE = ("Candidates are ordered by complexity (rules, then parameters). A candidate is adequate when its "
                   "ε-level is ≤ ε* on the training set (the training maneuvers × all of S_p, every vertex "
@@ -191,8 +205,8 @@ def report_markdown(summary: dict) -> str:
 
 
 def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult, proximity: ProximityResult | None,
-        infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> dict:
-    """Write the figures, ``tms_table.md``, ``report.md`` and ``summary.json``; returns the summary document."""
+        infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> Report:
+    """Write the figures, ``tms_table.md``, ``report.md`` and ``summary.json``."""
     from neurofuzzy.pipeline.figures import (complexity_figure, open_loop_maneuver, proximity_figure,
                                              trajectories_figure)
     from neurofuzzy.utils import atomic_write_bytes
@@ -208,15 +222,22 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult, proximity: Pro
     atomic_write_bytes(ctx.path("table"), table_markdown(summary).encode())
     atomic_write_bytes(ctx.path("report"), report_markdown(summary).encode())
     write_json(ctx.path("summary"), summary)
-    return summary
+    return _report(summary)
+
+
+def _report(summary: dict) -> Report:
+    keys = ["summary", "report", "table", "fig_complexity"]
+    keys += ["fig_proximity"] if summary.get("proximity") else []
+    keys += ["fig_trajectories"] if summary.get("predictor") else []
+    return Report(document=summary, files=tuple(RUN_FILES[k] for k in keys))
 
 
 def load(ctx: RunContext, data: Datasets, space: ModelSpaceResult, proximity: ProximityResult | None,
-         infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> dict:
+         infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> Report:
     """A resumed run whose report is written: the summary document from ``summary.json``."""
     summary = read_json(ctx.path("summary"), "the run's summary")
     candidates_of(summary)  # the one schema, checked
-    return summary
+    return _report(summary)
 
 
 def final_line(summary: dict) -> str:
