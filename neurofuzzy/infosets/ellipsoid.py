@@ -156,6 +156,15 @@ class Ellipsoids:
         return cls(center=d["center"], shape=d["shape"], iterations=d["iterations"], tolerance=d["tolerance"],
                    padded=d["padded"], method=str(d["method"]), tol=float(d["tol"]))
 
+    @classmethod
+    def cat(cls, parts: "list[Ellipsoids]") -> "Ellipsoids":
+        """The ellipsoids of consecutive time chunks as one (same method and tolerance)."""
+        if len(parts) == 1:
+            return parts[0]
+        return cls(torch.cat([e.center for e in parts]), torch.cat([e.shape for e in parts]),
+                   torch.cat([e.iterations for e in parts]), torch.cat([e.tolerance for e in parts]),
+                   torch.cat([e.padded for e in parts]), parts[0].method, parts[0].tol)
+
     def __getitem__(self, idx) -> "Ellipsoids":
         """Select time steps (an int keeps the time dimension of length 1)."""
         if isinstance(idx, int):

@@ -30,7 +30,8 @@ from neurofuzzy.infosets.activeset import active_set_solve, face_limit, face_poi
 from neurofuzzy.infosets.criteria import default_v
 from neurofuzzy.infosets.ellipsoid import Ellipsoids, inflate_to_contain
 from neurofuzzy.infosets.padding import DEFAULT_PAD_REL, pad_points, padding_delta
-from neurofuzzy.infosets.validation import as_points, as_positive_vector
+from neurofuzzy.infosets.validation import ELLIPSOID_THREAD_CROSSOVER, as_points, as_positive_vector, auto_chunk
+from neurofuzzy.utils.threads import intra_op_threads
 
 __all__ = ["min_trace_ellipsoid"]
 
@@ -151,14 +152,14 @@ def _scores(Y, P, u):
 
 
 def min_trace_ellipsoid(points, v=None, *, tol: float = 1e-4, eps_add=None, delta=None,
-                        pad_rel: float = DEFAULT_PAD_REL, max_iter: int = 20_000, chunk_size: int = 1024,
-                        newton_every: int = 16, progress=None) -> Ellipsoids:
+                        pad_rel: float = DEFAULT_PAD_REL, max_iter: int = 20_000, chunk_size: int | None = None,
+                        newton_every: int = 16, progress=None, threads: int | None = None) -> Ellipsoids:
     """Minimum-J1 (eq. 5 in coordinates x / v, eq. 6) enclosing ellipsoid of every cloud (T, Q, n).
 
     ``v`` defaults to the per-state range of all points (:func:`~neurofuzzy.infosets.criteria.default_v`);
     ``tol`` is the relative duality gap (J1 of the result is within a factor 1 + tol of the optimum; the default
     1e-4 is ten times inside the 0.1 % the pipeline needs; each tenfold tightening costs more iterations);
-    padding (``eps_add``/``delta``) and chunking as in :func:`~neurofuzzy.infosets.mvee`. Every ``newton_every``-th
+    padding (``eps_add``/``delta``), chunking and ``threads`` as in :func:`~neurofuzzy.infosets.mvee`. Every ``newton_every``-th
     iteration is a Newton step on the support instead of a Frank-Wolfe step (0: Frank-Wolfe only).
     """
     if newton_every < 0:
@@ -169,6 +170,16 @@ def min_trace_ellipsoid(points, v=None, *, tol: float = 1e-4, eps_add=None, delt
     n = X.shape[-1]
     v = default_v(X) if v is None else as_positive_vector(v, n, name="v")
     dlt = padding_delta(X, eps_add=eps_add, delta=delta, rel=pad_rel)
+    chunk_size = auto_chunk(chunk_size, X.shape[1], n)
+    with intra_op_threads(min(X.shape[0], chunk_size) * X.shape[1], threads, crossover=ELLIPSOID_THREAD_CROSSOVER):
+        parts = _min_trace_chunks(X, v, dlt, tol, max_iter, chunk_size, newton_every, progress)
+    center, shape, iters, gap, padded = (torch.cat(p) for p in zip(*parts))
+    return Ellipsoids(center=center, shape=shape, iterations=iters, tolerance=gap, padded=padded,
+                      method="mintrace", tol=tol)
+
+
+def _min_trace_chunks(X, v, dlt, tol, max_iter, chunk_size, newton_every, progress) -> list:
+    n = X.shape[-1]
     parts = []
     for start in range(0, X.shape[0], chunk_size):
         Xc = X[start:start + chunk_size]
@@ -190,6 +201,4 @@ def min_trace_ellipsoid(points, v=None, *, tol: float = 1e-4, eps_add=None, delt
         parts.append((center, shape, iters, gap, padded))
         if progress is not None:
             progress.update(T)
-    center, shape, iters, gap, padded = (torch.cat(p) for p in zip(*parts))
-    return Ellipsoids(center=center, shape=shape, iterations=iters, tolerance=gap, padded=padded,
-                      method="mintrace", tol=tol)
+    return parts

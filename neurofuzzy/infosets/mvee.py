@@ -31,7 +31,8 @@ import torch
 from neurofuzzy.infosets.activeset import active_set_solve, face_limit, face_point, initial_active_set, support_of
 from neurofuzzy.infosets.ellipsoid import Ellipsoids, inflate_to_contain
 from neurofuzzy.infosets.padding import DEFAULT_PAD_REL, pad_points, padding_delta
-from neurofuzzy.infosets.validation import as_points
+from neurofuzzy.infosets.validation import ELLIPSOID_THREAD_CROSSOVER, as_points, auto_chunk
+from neurofuzzy.utils.threads import intra_op_threads
 
 __all__ = ["mvee", "DEFAULT_TOL"]
 
@@ -208,14 +209,15 @@ def _mvee_chunk(X: torch.Tensor, delta: torch.Tensor, tol: float, max_iter: int,
 
 
 def mvee(points, *, tol: float = DEFAULT_TOL, eps_add=None, delta=None, pad_rel: float = DEFAULT_PAD_REL,
-         max_iter: int = 100_000, chunk_size: int = 1024, active: int | None = None, step: str = "pairwise",
-         newton_every: int = 16,
-         progress=None) -> Ellipsoids:
+         max_iter: int = 100_000, chunk_size: int | None = None, active: int | None = None, step: str = "pairwise",
+         newton_every: int = 16, progress=None, threads: int | None = None) -> Ellipsoids:
     """Minimum-volume enclosing ellipsoid of every cloud: points (T, Q, n) float64 -> :class:`Ellipsoids`.
 
     ``tol`` is the relative Todd-Yildirim gap; ``eps_add`` (the tube of eq. 7) or ``delta`` set the padding
     half-width of degenerate clouds (see :mod:`neurofuzzy.infosets.padding`); clouds are solved ``chunk_size`` at a
-    time to bound memory (about chunk_size * (Q + 2n) * (n + 1) * 8 bytes, times a few); ``active`` is the number
+    time to bound memory (about chunk_size * (Q + 2n) * (n + 1) * 8 bytes, times a few; ``None``: as many as keep
+    that within 128 MiB, see :func:`~neurofuzzy.infosets.validation.auto_chunk`); ``threads`` fixes torch's
+    intra-op threads for the call (default: chosen by the chunk's size, :mod:`neurofuzzy.utils.threads`); ``active`` is the number
     of far points added to the Kumar-Yildirim start (default 4(n+1)); ``step`` is ``"pairwise"`` (default: the
     Todd-Yildirim pair as one swap, about half the iterations) or ``"away"`` (separate Khachiyan and away steps). ``progress`` (a :class:`~neurofuzzy.utils.Progress`
     or anything with ``update(k)``) is advanced by the number of clouds done.
@@ -223,16 +225,19 @@ def mvee(points, *, tol: float = DEFAULT_TOL, eps_add=None, delta=None, pad_rel:
     X = as_points(points)
     if not 0 < tol < 1:
         raise ValueError(f"tol must be in (0, 1); got {tol}")
-    if chunk_size < 1 or max_iter < 1:
-        raise ValueError(f"chunk_size and max_iter must be positive; got {chunk_size}, {max_iter}")
+    if max_iter < 1:
+        raise ValueError(f"max_iter must be positive; got {max_iter}")
     if step not in STEPS:
         raise ValueError(f"unknown step {step!r}; valid: {sorted(STEPS)}")
+    T, Q, n = X.shape
+    chunk_size = auto_chunk(chunk_size, Q, n)
     dlt = padding_delta(X, eps_add=eps_add, delta=delta, rel=pad_rel)
     parts = []
-    for start in range(0, X.shape[0], chunk_size):
-        parts.append(_mvee_chunk(X[start:start + chunk_size], dlt, tol, max_iter, active, step, newton_every))
-        if progress is not None:
-            progress.update(min(chunk_size, X.shape[0] - start))
+    with intra_op_threads(min(T, chunk_size) * Q, threads, crossover=ELLIPSOID_THREAD_CROSSOVER):
+        for start in range(0, T, chunk_size):
+            parts.append(_mvee_chunk(X[start:start + chunk_size], dlt, tol, max_iter, active, step, newton_every))
+            if progress is not None:
+                progress.update(min(chunk_size, T - start))
     center, shape, iters, gap, padded = (torch.cat(p) for p in zip(*parts))
     return Ellipsoids(center=center, shape=shape, iterations=iters, tolerance=gap, padded=padded,
                       method="mvee", tol=tol)

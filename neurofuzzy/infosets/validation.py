@@ -11,7 +11,24 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["as_points", "as_positive_vector"]
+__all__ = ["as_points", "as_positive_vector", "auto_chunk", "ELLIPSOID_THREAD_CROSSOVER"]
+
+#: points per solved chunk (clouds x points) from which the ellipsoid solvers use every core by default (below it
+#: one intra-op thread; see neurofuzzy.utils.threads and benchmarks/threads.py)
+ELLIPSOID_THREAD_CROSSOVER = 2_000_000
+#: bytes of one (clouds, points, state + 1) working array of a solved chunk
+_CHUNK_BYTES = 2**27
+
+
+def auto_chunk(chunk_size: int | None, Q: int, n: int) -> int:
+    """Clouds solved at once: ``chunk_size`` if given, else as many as keep one working array of
+    (clouds, Q + 2n, n + 1) float64 within 128 MiB (1024 at most), so memory does not grow with T and shrinks
+    with Q."""
+    if chunk_size is not None:
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+            raise ValueError(f"chunk_size must be a positive integer or None, got {chunk_size!r}")
+        return chunk_size
+    return max(1, min(1024, _CHUNK_BYTES // (8 * (Q + 2 * n) * (n + 1))))
 
 
 def as_points(points, *, name: str = "points", min_points: int = 2) -> torch.Tensor:

@@ -72,3 +72,27 @@ def test_cli_infosets_and_plot(tmp_path, capsys):
     assert main(["infosets", str(data), "--eps-add", "-1", "--quiet"]) == 2
     assert "eps_add must be finite and positive" in capsys.readouterr().err
     assert main(["plot", str(data), "--out", str(tmp_path / "x.jpg")]) == 2
+
+
+@pytest.mark.parametrize("method", ["mvee", "mintrace"])
+def test_chunked_time_axis_gives_the_same_information_sets(method):
+    """Clouds solved a few time steps at a time (the memory bound for large Q) give the same information sets as
+    one solve of all of them, to the solver's tolerance (the batched active-set solver is not bit-identical across
+    batch compositions)."""
+    ds = small_dataset()
+    whole = compute_infosets(ds, method=method, chunk_size=1024)
+    chunked = compute_infosets(ds, method=method, chunk_size=2, threads=1)
+    torch.testing.assert_close(chunked.tube.eps_add, whole.tube.eps_add, rtol=0, atol=0)
+    torch.testing.assert_close(chunked.v, whole.v, rtol=0, atol=0)
+    # the criterion each method minimises agrees to about its relative gap (1e-6 mvee, 1e-4 mintrace)
+    crit = (lambda r: r.ellipsoids.log_volume()) if method == "mvee" else (lambda r: r.j1.log())
+    assert float((crit(chunked) - crit(whole)).abs().max()) < (1e-5 if method == "mvee" else 1e-3)
+    clouds = ds.states.transpose(0, 1)
+    assert bool(chunked.ellipsoids.contains(clouds).all()) and bool(whole.ellipsoids.contains(clouds).all())
+
+
+def test_nonfinite_states_are_refused():
+    states = torch.randn(4, 3, 2, dtype=torch.float64)
+    states[1, 2, 0] = float("nan")
+    with pytest.raises(ValueError, match="NaN or inf"):
+        compute_infosets_from_arrays(torch.arange(3.0), states, torch.zeros(3, 2, dtype=torch.float64))
