@@ -44,13 +44,15 @@ __all__ = ["save_torchscript", "save_program", "save_predictor", "load_predictor
 FILE_KEYS = ("export_method", "export_horizon")
 
 
-def frozen_copy(module: torch.nn.Module, *, requires_grad: bool = False) -> torch.nn.Module:
+def frozen_copy(module: torch.nn.Module, *, requires_grad: bool = False, for_script: bool = True
+                ) -> torch.nn.Module:
     """An eval-mode deep copy, parameters frozen unless ``requires_grad`` (a predictor's outputs then carry no
-    autograd graph), in which every submodule that defines ``prepare_script()`` has run it."""
+    autograd graph); ``for_script``: every submodule that defines ``prepare_script()`` has run it (a trace at one
+    batch size, which ``torch.export`` must not see: it would fix the batch size)."""
     module = copy.deepcopy(module).eval()
     if not requires_grad:
         module.requires_grad_(False)
-    for sub in module.modules():
+    for sub in module.modules() if for_script else ():
         hook = getattr(sub, "prepare_script", None)
         if callable(hook):
             hook()
@@ -128,7 +130,7 @@ def program_bytes(module: torch.nn.Module, args: Optional[Sequence[torch.Tensor]
                   metadata: Optional[Dict[str, Any]] = None, requires_grad: bool = False) -> bytes:
     """What :func:`save_program` writes."""
     meta = _metadata_of(module, metadata)
-    frozen = frozen_copy(module, requires_grad=requires_grad)
+    frozen = frozen_copy(module, requires_grad=requires_grad, for_script=False)
     if args is None:
         if not callable(getattr(module, "program_inputs", None)):
             raise TypeError(f"save_program: give example inputs args for a {type(module).__name__} (only a "
@@ -178,10 +180,31 @@ def _predictor_program(predictor: torch.nn.Module, method: str, horizon: Optiona
     return (StepProgram(predictor) if method == "step" else predictor), args
 
 
-def load_predictor(path: str | os.PathLike, *, map_location: Any = None, require_hash: bool = True
-                   ) -> Tuple[Any, Dict[str, Any]]:
+def load_predictor(path: str | os.PathLike, *, map_location: Any = None, require_hash: bool = True,
+                   warm_up: bool = True) -> Tuple[Any, Dict[str, Any]]:
     """``(module, metadata)`` of a ``.ts`` (TorchScript module) or ``.pt2`` (``program.module()``) written by
     :func:`save_torchscript` / :func:`save_program`: the content hash verified, nothing unpickled in full
-    (see :func:`neurofuzzy.export.safe_load.load`, which this is with the TorchScript warning silenced)."""
+    (see :func:`neurofuzzy.export.safe_load.load`, which this is with the TorchScript warning silenced).
+
+    ``warm_up``: a TorchScript predictor's first calls run TorchScript's profiling executor, which is slow on a
+    long rollout (3.8 s instead of 1.3 s for 600 steps of the physics-structured model); two rollouts of 2 steps
+    for one vehicle (0.35 s) take that cost here, so the first real call runs at full speed."""
     with quiet_jit():
-        return load(path, map_location=map_location, require_hash=require_hash)
+        module, meta = load(path, map_location=map_location, require_hash=require_hash)
+    if warm_up and isinstance(module, torch.jit.ScriptModule) and hasattr(module, "rollout") \
+            and hasattr(module, "fuzzy_nominal"):
+        _warm_up(module)
+    return module, meta
+
+
+def _warm_up(m: torch.jit.ScriptModule) -> None:
+    """Two 2-step rollouts of one vehicle at p0 (moving at 1 m/s when there is a state ``u``), results dropped."""
+    nominal = m.fuzzy_nominal
+    names = list(m.state_names)
+    x = torch.zeros(1, len(names), dtype=nominal.dtype, device=nominal.device)
+    if "u" in names:
+        x[:, names.index("u")] = 1.0
+    u = torch.zeros(1, 2, len(m.control_names), dtype=nominal.dtype, device=nominal.device)
+    with torch.no_grad():
+        for _ in range(2):
+            m.rollout(x, u, nominal.reshape(1, -1))

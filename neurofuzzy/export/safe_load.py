@@ -116,7 +116,7 @@ _TARGET = re.compile(r"(torch\.ops\.[A-Za-z0-9_]+\.[A-Za-z0-9_]+(\.[A-Za-z0-9_]+
 _SYMBOL_DECL = re.compile(r"Symbol\('[a-z]+\d+'(, (positive|integer|real|finite)=(True|False))*\)")
 _SYMPY_NAMES = {"FloorDiv", "ModularIndexing", "Where", "PythonMod", "Mod", "CleanDiv", "CeilToInt", "FloorToInt",
                 "CeilDiv", "Max", "Min", "Abs", "Eq", "Ne", "Ge", "Gt", "Le", "Lt", "And", "Or", "Not", "True",
-                "False", "oo", "Integer", "IntTrueDiv", "TruncToInt"}
+                "False", "oo", "Integer", "Rational", "Add", "Mul", "Pow", "IntTrueDiv", "TruncToInt"}
 _EXPR_TOKEN = re.compile(r"\s+|\d+|[A-Za-z][A-Za-z0-9]*|\*\*|//|[-+*/%(),<>=!]=?|=")
 _GUARD_TOKEN = re.compile(r"\s+|L\['[A-Za-z_][A-Za-z0-9_]*'\]|\.(size|stride|storage_offset|dim)\(\)|\[\d+\]|\d+|"
                           r"==|!=|<=|>=|<|>|\+|-|\*|//|%|\(|\)|\band\b|\bor\b|\bnot\b")

@@ -370,3 +370,39 @@ def test_save_program_and_torchscript_write_any_module(tmp_path):
     with pytest.raises(ValueError, match=r"a rollout program needs horizon >= 1 model steps, got 0"):
         save_program(_predictor(), tmp_path / "x.pt2", horizon=0)
     assert not (tmp_path / "x.pt2").exists()
+
+
+def test_program_export_does_not_run_prepare_script():
+    """prepare_script() traces at one batch size: right for TorchScript, wrong for torch.export (it would fix the
+    batch size), so only the TorchScript copy runs it."""
+    from neurofuzzy.export.files import frozen_copy
+
+    class Hooked(torch.nn.Linear):
+        prepared = False
+
+        def prepare_script(self):
+            self.prepared = True
+
+    assert frozen_copy(Hooked(2, 1)).prepared and not frozen_copy(Hooked(2, 1), for_script=False).prepared
+    assert safe_load._plain_expression("Mul(Integer(60), Symbol('s44', positive=True, integer=True))")
+
+
+@pytest.mark.slow
+def test_the_physics_structured_predictor_round_trips_through_both_files(tmp_path):
+    """The default run's kind of model (its right-hand side traced for TorchScript, one step for torch.export):
+    save_predictor, load_predictor of each file, and the same numbers as eager (measured: identical)."""
+    from neurofuzzy.dynamics import CONTROL_NAMES, STATE_NAMES
+    from tests.tms import physics_problems as pp
+
+    pred = FuzzyPredictor(pp.model(seed=50, substeps=1), fuzzy_lower=pp.LOWER, fuzzy_nominal=pp.NOMINAL,
+                          fuzzy_upper=pp.UPPER, state_names=STATE_NAMES, control_names=CONTROL_NAMES,
+                          param_names=pp.NAMES, dt=0.1, epsilon_level=0.01, epsilon_star=0.05, rules=1).eval()
+    ts, pt2 = save_predictor(pred, tmp_path / "p.ts", tmp_path / "p.pt2")
+    (m, meta), (step, pmeta) = load_predictor(ts), load_predictor(pt2)
+    assert meta == pred.metadata() and pmeta["export_method"] == "step"
+    g = torch.Generator().manual_seed(3)
+    x, a = pp.random_states(3, g)
+    u, p = torch.stack([a, a], 1), pp.uniform_params(3, g)
+    with torch.no_grad():
+        torch.testing.assert_close(m.rollout(x, u, p), pred.rollout(x, u, p), rtol=0, atol=1e-12)
+        torch.testing.assert_close(step(x, u[:, 0], p), pred.step(x, u[:, 0], p), rtol=0, atol=1e-12)
