@@ -24,9 +24,30 @@ def register(subparsers) -> None:
                    help="store one state every S seconds (a multiple of the step; overrides simulation.record_step; "
                         "default: the config's, else every step)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (the final summary line is still printed)")
+    p.add_argument("--threads", type=int, metavar="N", default=None,
+                   help="torch/simulator threads (default: chosen by the size of the work; see "
+                        "neurofuzzy.utils.threads)")
     p.set_defaults(func=run)
 
 
+def _threads_from_args(command):
+    """Run ``command(args)`` with ``--threads`` as the process's thread setting for its duration."""
+    import functools
+
+    @functools.wraps(command)
+    def wrapped(args: argparse.Namespace) -> int:
+        from neurofuzzy.cli import CLIError
+        from neurofuzzy.utils.threads import scoped_threads
+
+        if args.threads is not None and args.threads < 1:
+            raise CLIError(f"--threads must be a positive integer, got {args.threads}")
+        with scoped_threads(args.threads):
+            return command(args)
+
+    return wrapped
+
+
+@_threads_from_args
 def run(args: argparse.Namespace) -> int:
     from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
     check_output_file(args.out, example="dataset.pt")

@@ -31,7 +31,7 @@ from typing import Iterator
 
 import torch
 
-__all__ = ["intra_op_threads", "threads_for", "set_threads", "THREADS_ENV"]
+__all__ = ["intra_op_threads", "threads_for", "set_threads", "scoped_threads", "THREADS_ENV"]
 
 THREADS_ENV = "NEUROFUZZY_THREADS"
 #: torch's intra-op thread count when neurofuzzy was imported (its default unless set before)
@@ -49,6 +49,20 @@ def set_threads(n: int | None) -> None:
     """Fix the intra-op thread count of every neurofuzzy call (``None``: choose by the work again)."""
     global _override
     _override = None if n is None else _positive(n, "set_threads(n)")
+
+
+@contextlib.contextmanager
+def scoped_threads(n: int | None) -> Iterator[None]:
+    """:func:`set_threads` for the block only (``None``: leave the setting as it is), e.g. a command's
+    ``--threads``."""
+    global _override
+    before = _override
+    if n is not None:
+        set_threads(n)
+    try:
+        yield
+    finally:
+        _override = before
 
 
 def _env_threads() -> int | None:

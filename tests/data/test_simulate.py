@@ -141,3 +141,14 @@ def test_record_step_keeps_every_kth_state(tiny_dataset, tmp_path, capsys):
     assert load_dataset(out).states.shape == (9, 3, 12)
     assert main(["simulate", str(job), "--out", str(out), "--quiet", "--record-step", "0.07"]) == 2
     assert "--record-step: simulation.record_step: 0.07 s is not a multiple" in capsys.readouterr().err
+
+
+def test_cli_threads_option(tmp_path, capsys):
+    from neurofuzzy.utils import threads
+
+    job = tmp_path / "tiny.toml"
+    job.write_text(TINY_TOML)
+    assert main(["simulate", str(job), "--out", str(tmp_path / "a.pt"), "--quiet", "--threads", "1"]) == 0
+    assert threads._override is None  # the command's setting ends with it
+    assert main(["simulate", str(job), "--out", str(tmp_path / "b.pt"), "--quiet", "--threads", "0"]) == 2
+    assert "--threads must be a positive integer, got 0" in capsys.readouterr().err

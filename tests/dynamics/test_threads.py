@@ -59,3 +59,12 @@ def test_bad_counts_are_refused(bad, monkeypatch):
         monkeypatch.setenv(th.THREADS_ENV, str(bad))
         with pytest.raises(ValueError, match=r"\$NEUROFUZZY_THREADS must be a positive integer"):
             th.threads_for(1)
+
+
+def test_scoped_threads_restores_the_override():
+    th.set_threads(3)
+    with th.scoped_threads(1):
+        assert th.threads_for(10**9) == 1
+    assert th.threads_for(1) == 3
+    with th.scoped_threads(None):
+        assert th.threads_for(1) == 3
