@@ -59,3 +59,26 @@ def test_a_bug_still_shows_its_traceback(tmp_path, monkeypatch):
     monkeypatch.setattr(simulate_cmd, "run", lambda args: 1 / 0)
     with pytest.raises(ZeroDivisionError):
         main(["simulate", "cfg.toml", "--out", str(tmp_path / "ds.pt")])
+
+
+_WARNS = """
+import sys, warnings
+import neurofuzzy.cli.simulate as cmd
+from neurofuzzy.cli import main
+from neurofuzzy.utils import UnverifiedFileWarning
+def warns(args):
+    warnings.warn("old.pt: this dataset carries no content hash (...)", UnverifiedFileWarning)
+    return 0
+cmd.run = warns
+sys.exit(main(["simulate", "cfg.toml", "--out", sys.argv[1]]))
+"""
+
+
+def test_an_unhashed_input_is_one_warning_line(tmp_path):
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-c", _WARNS, str(tmp_path / "ds.pt")], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0 and res.stderr == "neurofuzzy: warning: old.pt: this dataset carries no content " \
+                                                 "hash (...)\n", res.stderr
