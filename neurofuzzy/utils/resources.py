@@ -1,22 +1,22 @@
 r"""Memory checked before work: a simulation that cannot fit is refused in a second, not after minutes of work.
 
 :func:`estimate_simulation_bytes` counts what the batched simulator (``neurofuzzy.dynamics.simulate``) and the
-stored result hold at their peak, for Q trajectories (parameter vectors) of N integration steps, M maneuvers of
-which M_c are simulated in one call:
+stored result hold at their peak, for Q trajectories (parameter vectors) of N integration steps of which every
+``record_every``-th is kept (R = N / record_every + 1 time points), M maneuvers of which M_c are simulated in one
+call:
 
 .. math::
 
-    B = b \cdot Q \cdot \Big[ M_c \big( (N + 1)(n_x + 4 n_u) + 8 (n_x + n_u) \big)
-        + [\text{separate}] \; M (N_r + 1)(n_x + 2 n_u) \Big]
+    B = b \cdot Q \cdot \Big[ M_c \big( R\,(n_x + n_u + c\, n_u) + 8 (n_x + n_u) \big)
+        + [M_c < M] \; M R\,(n_x + 2 n_u) \Big]
 
 with b the bytes of the dtype (8 for float64, 4 for float32), n_x = 12 states and n_u = 3 controls. One call
-records the states and actuator positions at every step (n_x + n_u), holds the command schedule and its saturated
-copy (2 n_u; a control law's commands instead) and returns the commands per trajectory (n_u), and an RK4 step holds
-about eight state-sized temporaries. The stored result (states, actuators, commands at N_r + 1 =
-⌊N / record_every⌋ + 1 times) is a separate copy only when it is subsampled (record_every > 1) or gathered from
-several calls (M_c < M); otherwise it is the call's own output. Tensors of a size independent of Q (the time axis,
-the ellipsoids) are left out. For one call (M = M_c = 1, record_every = 1) this is 24 numbers per trajectory and
-step: B ≈ 24 b Q (N + 1).
+keeps, per trajectory and kept time point, the states and actuator positions (n_x + n_u) and the commands (c n_u:
+c = 1 for a shared control schedule, c = 2 for a control law, whose commands are recorded and then copied out per
+trajectory), and an integration step holds about eight state-sized temporaries. Results gathered from several
+calls (M_c < M) are a separate copy. Tensors of a size independent of Q (the time axis, a shared schedule, the
+ellipsoids) are left out. For one call with a shared schedule this is 18 numbers per trajectory and kept time point:
+B ≈ 18 b Q R (measured: 277 MB at Q = 961, R = 2001, float64, ``tests/utils/test_resources.py -m slow``).
 
 :func:`available_memory_bytes` reads what the machine can give now: ``MemAvailable`` of ``/proc/meminfo`` (else
 ``os.sysconf``), capped by a cgroup memory limit (containers), or the free memory of a CUDA device.
@@ -54,6 +54,7 @@ class SimulationSize:
     dtype: str = "float64"
     states: int = 12
     controls: int = 3
+    control_law: bool = False  # commands from a control law (recorded, then copied out): counted twice
 
     def __post_init__(self):
         for name in ("q", "steps", "maneuvers", "record_every", "states", "controls"):
@@ -63,6 +64,8 @@ class SimulationSize:
         if self.per_call is not None and (isinstance(self.per_call, bool) or not isinstance(self.per_call, int)
                                           or not 1 <= self.per_call <= self.maneuvers):
             raise ValueError(f"per_call must be an integer in [1, maneuvers = {self.maneuvers}], got {self.per_call!r}")
+        if self.steps % self.record_every:
+            raise ValueError(f"record_every must divide the number of steps N = {self.steps}, got {self.record_every}")
         object.__setattr__(self, "dtype", _dtype_name(self.dtype))
 
     @property
@@ -74,13 +77,12 @@ class SimulationSize:
         return _ITEMSIZE[self.dtype]
 
     def parts(self) -> dict[str, int]:
-        """Bytes by purpose: the working memory of one simulation call and the separately stored result (0 when
-        the stored result is the call's own output)."""
+        """Bytes by purpose: the memory of one simulation call and the separately gathered result (0 for a single
+        call, whose output is the result)."""
         mc = self.per_call or self.maneuvers
-        nx, nu = self.states, self.controls
-        work = mc * ((self.steps + 1) * (nx + 4 * nu) + _RK_TEMPORARIES * (nx + nu))
-        separate = self.record_every > 1 or mc < self.maneuvers
-        stored = self.maneuvers * self.stored_steps * (nx + 2 * nu) if separate else 0
+        nx, nu, c = self.states, self.controls, 2 if self.control_law else 1
+        work = mc * (self.stored_steps * (nx + nu + c * nu) + _RK_TEMPORARIES * (nx + nu))
+        stored = self.maneuvers * self.stored_steps * (nx + 2 * nu) if mc < self.maneuvers else 0
         return {"working": self.itemsize * self.q * work, "stored": self.itemsize * self.q * stored}
 
     @property
@@ -96,15 +98,16 @@ def _dtype_name(dtype) -> str:
 
 
 def estimate_simulation_bytes(q: int, steps: int, *, maneuvers: int = 1, per_call: int | None = None,
-                              record_every: int = 1, dtype="float64", states: int = 12, controls: int = 3) -> int:
+                              record_every: int = 1, dtype="float64", control_law: bool = False, states: int = 12,
+                              controls: int = 3) -> int:
     """Peak bytes of simulating ``q`` trajectories of ``steps`` integration steps for ``maneuvers`` maneuvers
     (``per_call`` at once), storing one step in ``record_every`` (formula in the module docstring).
 
-    ``dtype``: a ``torch.dtype`` or its name. Example: Q = 729, N = 10⁷ steps (a step of 1e-7 s over 1 s),
-    float64, one maneuver: 729 · 8 · 24 · (10⁷ + 1) ≈ 1.4 TB.
+    ``dtype``: a ``torch.dtype`` or its name. Example: Q = 729, N = 10⁷ steps (a step of 1e-7 s over 1 s), all
+    kept, float64, one maneuver: 729 · 8 · 18 · (10⁷ + 1) ≈ 1.05 TB.
     """
     return SimulationSize(q=q, steps=steps, maneuvers=maneuvers, per_call=per_call, record_every=record_every,
-                          dtype=dtype, states=states, controls=controls).bytes
+                          dtype=dtype, control_law=control_law, states=states, controls=controls).bytes
 
 
 def _read_int(path: str) -> int | None:
@@ -182,8 +185,8 @@ def check_simulation_memory(size: SimulationSize, *, fraction: float = 0.8, avai
     shrink = [f"fewer parameter points (Q = {size.q})", f"a larger simulation step (N = {size.steps} steps)"]
     if per_call > 1:
         shrink.append(f"fewer maneuvers per call ({per_call})")
-    if parts["stored"]:
-        shrink.append(f"a larger record_every ({size.record_every}: {size.stored_steps} stored steps)")
+    if size.stored_steps > 2:
+        shrink.append(f"a larger record_every (keeping {size.stored_steps} of {size.steps + 1} time points)")
     if size.dtype == "float64":
         shrink.append("float32 (half the memory)")
     calls = f", {per_call} per call" if per_call < size.maneuvers else ""
