@@ -1,40 +1,45 @@
-"""Batched simulator speed: vehicle RK4 steps per second, eager vs ``torch.compile``, 1 vs 2 threads.
+"""Simulator speed: ``simulate`` with default arguments against a per-vehicle numpy simulator, idle or busy.
 
-    python benchmarks/simulate.py                 # Q = 729 (3^6 grid, 60 s at h = 0.02 s) and Q = 10,000
-    python benchmarks/simulate.py --quick         # fewer runs and steps, a smoke test
+    python benchmarks/simulate.py                # Q = 729 (3^6 grid) x 3000 RK4 steps (60 s at h = 0.02 s)
+    python benchmarks/simulate.py --load         # the same with one core kept busy by another process
+    python benchmarks/simulate.py --quick        # 300 steps, 2 repeats (a smoke test)
 
-Each (threads) configuration runs in its own process (compiled kernels fix their thread count when they are
-built). Every figure is the median of ``--runs`` timed runs after one warm-up run (which, compiled, includes
-the
-compilation). Besides wall-clock steps/s it prints CPU-time steps/s (process time, all threads), which is less
-disturbed by other jobs on a shared machine. Baselines measured in the same invocation: a naive single-vehicle
-loop (``simulate`` with Q = 1, eager) and the generic dense-bmm right-hand side (textbook 6x6 matrices,
-:class:`neurofuzzy.dynamics.dense.DenseModel`) with the same RK4.
+Measured in one run, each the median of ``--repeats`` calls after a warm-up call:
 
-Q = 10,000 uses fewer steps (``--steps-large``, default 500) so that the stored trajectories fit in memory
-(3000 steps would be 2.9 GB of float64 states alone).
+- ``default``: ``simulate(vehicle, x0, controls, t)`` exactly as a user calls it (the C kernel, threads chosen by
+  Q); ``threads=1`` and ``threads=2`` the same call with the thread count fixed;
+- ``tensor``: ``compile=False``, the batched torch path (one intra-op thread, ``--tensor-steps`` steps);
+- ``numpy per vehicle``: the baseline, Fossen's style of simulator (his Python Vehicle Simulator integrates one
+  vehicle at a time with numpy 6x6 matrices): M, C_RB(nu) + C_A(nu), D(nu), g(eta), the forces and J(eta) written
+  out in numpy for one vehicle and integrated with the same RK4 in a Python loop over steps and vehicles
+  (``--numpy-vehicles`` x ``--numpy-steps``; it agrees with ``simulate`` to about 1e-12, printed).
+
+Vehicle-steps/s = Q x steps / median wall time. With ``--load`` the ratio default / threads=1 shows what a second
+thread costs when the other core is taken (the issue's bound: the default no more than 1.3x slower than one
+thread). Other jobs share the machine: the load is printed, and a run should be repeated before a difference of
+less than ~30 % is believed.
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
-import json
-import os
-import statistics
-import subprocess
+import math
 import sys
-import time
+from pathlib import Path
 
+import numpy as np
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import busy_core, load_line, timed  # noqa: E402
 
 F64 = torch.float64
 GRID_COEFFS = ("B", "z_g", "C_d", "T_surge", "CL_delta_s", "CL_delta_r")
 
 
 def grid_vehicle(Q: int):
-    """A 3^6 grid (+-10 % around REMUS 100) over six coefficients; for Q != 729, Q random points in that
-    box."""
+    """A 3^6 grid (+-10 % around REMUS 100) over six coefficients; for Q != 729, Q random points in that box."""
     from neurofuzzy.dynamics import remus100
 
     nominal = remus100()
@@ -46,149 +51,168 @@ def grid_vehicle(Q: int):
     return remus100(**{n: lo + (hi - lo) * pts[:, i] for i, (n, (lo, hi)) in enumerate(lo_hi.items())})
 
 
-def _problem(Q: int, steps: int, h: float = 0.02, dtype: torch.dtype = F64):
+def problem(Q: int, steps: int, h: float = 0.02):
     from neurofuzzy.dynamics import make_maneuver
 
     t = torch.arange(steps + 1, dtype=F64) * h
-    x0 = torch.zeros(Q, 12, dtype=dtype)
-    x0[:, 6] = 1.0
+    x0 = torch.zeros(Q, 12, dtype=F64)
+    x0[:, 2], x0[:, 6] = 10.0, 1.3
     return grid_vehicle(Q), x0, make_maneuver("turn_dive", t), t
 
 
-def _timed(fn, runs: int):
-    fn()  # warm-up (and compilation)
-    walls, cpus = [], []
-    for _ in range(runs):
-        w0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        walls.append(time.perf_counter() - w0)
-        cpus.append(time.process_time() - c0)
-    return statistics.median(walls), statistics.median(cpus)
+# --- the baseline: one vehicle at a time, numpy matrices (Fossen's style)
+# -------------------------------------------------------------------------------------------------------------
+def _skew(a):
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def worker(threads: int, sizes: list[tuple[int, int]], runs: int, compiled: bool, eager: bool,
-           dtype: torch.dtype = F64, skip_baselines: bool = False) -> None:
-    """Measure in this process; print one JSON line per measurement."""
-    torch.set_num_threads(threads)
-    from neurofuzzy.dynamics import simulate
-    from neurofuzzy.dynamics.dense import DenseModel
-    from neurofuzzy.dynamics.integrators import get_integrator
-
-    def emit(**kw):
-        print(json.dumps({"threads": threads, "dtype": str(dtype).removeprefix("torch."), **kw}), flush=True)
-
-    for Q, steps in sizes:
-        vehicle, x0, controls, t = _problem(Q, steps, dtype=dtype)
-        modes = ([("eager", False)] if eager else []) + ([("compiled", True)] if compiled else [])
-        results = {}
-        for label, comp in modes:
-            c0 = time.perf_counter()
-            traj = simulate(vehicle, x0, controls, t, compile=comp, dtype=dtype)
-            first = time.perf_counter() - c0
-            wall, cpu = _timed(lambda: simulate(vehicle, x0, controls, t, compile=comp, dtype=dtype), runs)
-            results[label] = traj.states
-            emit(kind=label, Q=Q, steps=steps, wall_s=wall, cpu_s=cpu, first_call_s=first,
-                 steps_per_s=Q * steps / wall, cpu_steps_per_s=Q * steps / cpu, ok=int(traj.ok.sum()))
-        if len(results) == 2:
-            emit(kind="compiled_vs_eager_maxdiff", Q=Q, value=float((results["eager"] - results["compiled"])
-                                                                     .abs().max()))
-        del results
-
-    if skip_baselines:
-        return
-    # baselines, same process and thread count (float64)
-    vehicle, x0, controls, t = _problem(1, 300)
-    wall, cpu = _timed(lambda: simulate(vehicle, x0[0], controls, t), max(1, runs))
-    emit(kind="baseline_single_vehicle_loop", Q=1, steps=300, wall_s=wall, cpu_s=cpu, steps_per_s=300 / wall,
-         cpu_steps_per_s=300 / cpu)
-    Q, steps = 729, 50
-    vehicle, x0, controls, t = _problem(Q, steps)
-    model, rk4 = DenseModel(vehicle, Q), get_integrator("rk4")
-    y0 = torch.cat([x0, controls.commands[0].expand(Q, 3)], 1)
-    cmd = controls.commands[0].expand(Q, 3)
-
-    def dense_run():
-        y = y0
-        for _ in range(steps):
-            y = rk4.advance(lambda z: model(z, cmd), y, 0.02)
-        return y
-
-    wall, cpu = _timed(dense_run, max(1, runs))
-    emit(kind="baseline_dense_bmm_rhs", Q=Q, steps=steps, wall_s=wall, cpu_s=cpu, steps_per_s=Q * steps / wall,
-         cpu_steps_per_s=Q * steps / cpu)
+def _m2c(M, nu):
+    """C(M, nu) = [[0, -S(M11 nu1 + M12 nu2)], [-S(..), -S(M21 nu1 + M22 nu2)]] (Fossen's m2c)."""
+    d1 = M[:3, :3] @ nu[:3] + M[:3, 3:] @ nu[3:]
+    d2 = M[3:, :3] @ nu[:3] + M[3:, 3:] @ nu[3:]
+    C = np.zeros((6, 6))
+    C[:3, 3:], C[3:, :3], C[3:, 3:] = -_skew(d1), -_skew(d1), -_skew(d2)
+    return C
 
 
+class NumpyVehicle:
+    """Eq. 3 of one vehicle in numpy (coefficients as floats, from ``shared/reference/remus100.md``)."""
+
+    def __init__(self, c: dict[str, float]):
+        self.c = c
+        m, zg = c["m"], c["z_g"]
+        H = np.eye(6)
+        H[:3, 3:] = _skew([0.0, 0.0, zg]).T
+        self.MRB = H.T @ np.diag([m, m, m, c["I_x"], c["I_y"], c["I_z"]]) @ H
+        self.MA = np.diag([m * c["k1"], m * c["k2"], m * c["k2"], c["k_roll"] * c["I_x"], c["k_prime"] * c["I_y"],
+                           c["k_prime"] * c["I_z"]])
+        self.Minv = np.linalg.inv(self.MRB + self.MA)
+        Md = np.diag(self.MRB + self.MA)
+        w_r, w_p = math.sqrt(c["W"] * zg / Md[3]), math.sqrt(c["W"] * zg / Md[4])
+        self.Ddiag = np.array([Md[0] / c["T_surge"], Md[1] / c["T_sway"], Md[2] / c["T_heave"],
+                               2 * c["zeta_roll"] * w_r * Md[3], 2 * c["zeta_pitch"] * w_p * Md[4], Md[5] / c["T_yaw"]])
+        self.xk = -c["L"] / 2 + np.arange(21) * c["L"] / 20
+
+    def forces(self, nu, act):
+        c = self.c
+        u, v, w, r = nu[0], nu[1], nu[2], nu[5]
+        rho, L, D = c["rho"], c["L"], c["D"]
+        U2 = u * u + v * v + w * w
+        alpha = math.atan2(w, u)
+        S = 0.7 * L * D
+        AR = D * D / S
+        CL = math.pi * AR / (1 + math.sqrt(1 + (AR / 2) ** 2)) * alpha
+        CD = c["C_d"] * math.pi * (D / 2) ** 2 / S + CL * CL / (math.pi * c["e_oswald"] * AR)
+        F_drag, F_lift = 0.5 * rho * U2 * S * CD, 0.5 * rho * U2 * S * CL
+        Ucf = v + self.xk * r
+        cross = -0.5 * rho * D * c["C_d2D"] * np.abs(Ucf) * Ucf * (L / 20)
+        d_r, d_s, n = act
+        n_rps, D_p = n / 60, c["D_p"]
+        V_a = c["wake_factor"] * math.sqrt(U2)
+        lin = V_a / D_p * abs(n_rps) / c["J_max"] if n_rps > 0 else 0.0
+        X_prop = rho * D_p**4 * (c["K_T0"] * abs(n_rps) * n_rps + (c["K_Tmax"] - c["K_T0"]) * lin)
+        K_prop = rho * D_p**5 * (c["K_Q0"] * abs(n_rps) * n_rps + (c["K_Qmax"] - c["K_Q0"]) * lin)
+        Y_r = -0.5 * rho * (u * u + v * v) * c["A_r"] * c["CL_delta_r"] * d_r
+        Z_s = -0.5 * rho * (u * u + w * w) * c["A_s"] * c["CL_delta_s"] * d_s
+        return np.array([-math.cos(alpha) * F_drag + math.sin(alpha) * F_lift + (1 - c["t_prop"]) * X_prop
+                         + Y_r * d_r + Z_s * d_s, cross.sum() + Y_r,
+                         -math.sin(alpha) * F_drag - math.cos(alpha) * F_lift + Z_s, c["K_prop_scale"] * K_prop,
+                         -c["x_s"] * Z_s, (self.xk * cross).sum() + c["x_r"] * Y_r])
+
+    def rhs(self, y, cmd):
+        c = self.c
+        eta, nu, act = y[:6], y[6:12], y[12:]
+        phi, theta, psi = eta[3:6]
+        CA = _m2c(self.MA, nu)
+        for i, j in ((4, 0), (0, 4), (4, 2), (2, 4), (5, 0), (0, 5), (5, 1), (1, 5)):
+            CA[i, j] = 0.0  # Munk moments
+        D = np.diag(self.Ddiag * np.array([math.exp(-c["D_decay"] * np.linalg.norm(nu[:3]))] * 2 + [1.0] * 4))
+        WB, zgW = c["W"] - c["B"], c["z_g"] * c["W"]
+        ct, st, cf, sf = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+        g = np.array([WB * st, -WB * ct * sf, -WB * ct * cf, zgW * ct * sf, zgW * st, 0.0])
+        nu_dot = self.Minv @ (self.forces(nu, act) - (_m2c(self.MRB, nu) + CA + D) @ nu - g)
+        cp, sp = math.cos(psi), math.sin(psi)
+        R = np.array([[cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
+                      [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf], [-st, ct * sf, ct * cf]])
+        T = np.array([[1, sf * st / ct, cf * st / ct], [0, cf, -sf], [0, sf / ct, cf / ct]])
+        T_act = np.array([c["T_delta"], c["T_delta"], c["T_n"]])
+        return np.concatenate([R @ nu[:3], T @ nu[3:], nu_dot, (cmd - act) / T_act])
+
+
+def numpy_simulate(vehicle, x0: torch.Tensor, commands: torch.Tensor, t: torch.Tensor, rows: list[int]):
+    """RK4 over t, one vehicle after another (the vehicles ``rows`` of the batched ``vehicle``).  Returns the final
+    states (len(rows), 12)."""
+    out = []
+    h = float(t[1] - t[0])
+    cmds = commands.numpy()
+    for j in rows:
+        c = {n: float(v[j]) if isinstance(v, torch.Tensor) else float(v) for n, v in vehicle.coefficients.items()}
+        model = NumpyVehicle(c)
+        lim = np.array([c["delta_max"], c["delta_max"], c["n_max"]])
+        y = np.concatenate([x0[j].numpy(), np.clip(cmds[0], -lim, lim)])
+        for k in range(t.numel() - 1):
+            cmd = np.clip(cmds[k], -lim, lim)
+            k1 = model.rhs(y, cmd)
+            k2 = model.rhs(y + 0.5 * h * k1, cmd)
+            k3 = model.rhs(y + 0.5 * h * k2, cmd)
+            k4 = model.rhs(y + h * k3, cmd)
+            y = y + h / 6 * k1 + h / 3 * k2 + h / 3 * k3 + h / 6 * k4
+        out.append(y[:12])
+    return np.stack(out)
+
+
+# --- the measurements
+# -------------------------------------------------------------------------------------------------------------
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=3000, help="steps at Q = 729 (60 s at h = 0.02 s)")
-    ap.add_argument("--steps-large", type=int, default=500, help="steps at Q = 10,000")
-    ap.add_argument("--no-eager", action="store_true")
-    ap.add_argument("--no-compile", action="store_true")
-    ap.add_argument("--quick", action="store_true", help="1 run, 300 / 100 steps")
-    ap.add_argument("--dtype", choices=("float64", "float32"), default="float64")
-    ap.add_argument("--no-baselines", action="store_true")
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--q", type=int, default=729)
+    ap.add_argument("--steps", type=int, default=3000, help="RK4 steps (default 3000: 60 s at h = 0.02 s)")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--load", action="store_true", help="keep one core busy with another process while measuring")
+    ap.add_argument("--tensor-steps", type=int, default=300, help="steps of the compile=False reference (0: skip)")
+    ap.add_argument("--numpy-vehicles", type=int, default=2)
+    ap.add_argument("--numpy-steps", type=int, default=300)
+    ap.add_argument("--quick", action="store_true", help="300 steps, 2 repeats")
     args = ap.parse_args(argv)
     if args.quick:
-        args.runs, args.steps, args.steps_large = 1, 300, 100
-    sizes = [(729, args.steps), (10_000, args.steps_large)]
-    if args.worker:
-        worker(args.threads[0], sizes, args.runs, not args.no_compile, not args.no_eager,
-               getattr(torch, args.dtype), args.no_baselines)
-        return 0
+        args.steps, args.repeats, args.tensor_steps, args.numpy_steps = 300, 2, 50, 100
+    from neurofuzzy.dynamics import simulate
+    from neurofuzzy.dynamics.kernel import load_kernel
 
-    rows = []
-    for threads in args.threads:
-        cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--threads", str(threads), "--runs",
-               str(args.runs), "--steps", str(args.steps), "--steps-large", str(args.steps_large), "--dtype",
-               args.dtype]
-        cmd += ["--no-baselines"] if args.no_baselines else []
-        cmd += ["--no-eager"] if args.no_eager else []
-        cmd += ["--no-compile"] if args.no_compile else []
-        print(f"# threads = {threads}: {' '.join(cmd[1:])}", flush=True)
-        out = subprocess.run(cmd, capture_output=True, text=True)
-        if out.returncode != 0:
-            print(out.stderr[-3000:], file=sys.stderr)
-            return out.returncode
-        for line in out.stdout.splitlines():
-            if line.startswith("{"):
-                row = json.loads(line)
-                rows.append(row)
-                print(_format(row), flush=True)
-    _summary(rows)
+    print(f"# before: {load_line()}; busy core: {'yes' if args.load else 'no'}; torch {torch.__version__}, "
+          f"C kernel {'available' if load_kernel() is not None else 'NOT available (tensor path)'}")
+    Q, N = args.q, args.steps
+    vehicle, x0, controls, t = problem(Q, N)
+    rate = {}
+    with busy_core(args.load):
+        for label, kw in (("default", {}), ("threads=1", {"threads": 1}), ("threads=2", {"threads": 2})):
+            med, times = timed(lambda: simulate(vehicle, x0, controls, t, **kw), args.repeats)
+            rate[label] = Q * N / med
+            print(f"{label:<22} Q={Q} N={N}: median {med:7.3f} s  {rate[label] / 1e6:6.2f} M vehicle-steps/s  "
+                  f"(runs {', '.join(f'{x:.2f}' for x in times)})", flush=True)
+        if args.tensor_steps:
+            vt, xt, ct, tt = problem(Q, args.tensor_steps)
+            med, _ = timed(lambda: simulate(vt, xt, ct, tt, compile=False, threads=1), max(1, args.repeats // 2))
+            rate["tensor"] = Q * args.tensor_steps / med
+            print(f"{'tensor (compile=False)':<22} Q={Q} N={args.tensor_steps}: median {med:7.3f} s  "
+                  f"{rate['tensor'] / 1e6:6.3f} M vehicle-steps/s", flush=True)
+        vn, xn, cn, tn = problem(Q, args.numpy_steps)
+        rows = list(range(args.numpy_vehicles))
+        med, _ = timed(lambda: numpy_simulate(vn, xn, cn.commands, tn, rows), 1, warmup=0)
+        rate["numpy"] = len(rows) * args.numpy_steps / med
+        ref = simulate(vn, xn, cn, tn).states[rows, -1].numpy()
+        diff = float(np.abs(numpy_simulate(vn, xn, cn.commands, tn, rows) - ref).max())
+        print(f"{'numpy per vehicle':<22} {len(rows)} vehicles x N={args.numpy_steps}: {med:7.3f} s  "
+              f"{rate['numpy'] / 1e3:6.1f} k vehicle-steps/s  (max |numpy - simulate| of the final states "
+              f"{diff:.1e})", flush=True)
+    print(f"# after: {load_line()}")
+    print(f"# default: {rate['default'] / 1e6:.2f} M vehicle-steps/s = {rate['default'] / rate['numpy']:.0f}x the numpy "
+          f"per-vehicle simulator, {rate['default'] / rate.get('tensor', float('nan')):.0f}x the tensor path; "
+          f"threads=1 / default time ratio {rate['default'] / rate['threads=1']:.2f} (default slower than one "
+          f"thread by {rate['threads=1'] / rate['default']:.2f}x; bound 1.3x)")
+    verdict = "meets" if rate["default"] >= 1e6 else "misses"
+    print(f"# target >= 1 M vehicle-steps/s at Q = 729, N = 3000 with default arguments: {verdict} it")
     return 0
-
-
-def _format(r: dict) -> str:
-    if r["kind"] == "compiled_vs_eager_maxdiff":
-        return f"threads={r['threads']} Q={r['Q']:>6}  max |eager - compiled| = {r['value']:.2e}"
-    extra = f"  first call {r['first_call_s']:.1f} s" if "first_call_s" in r else ""
-    return (f"{r['dtype']} threads={r['threads']} Q={r['Q']:>6} steps={r['steps']:>5} {r['kind']:<30} "
-            f"wall {r['wall_s']:7.3f} s  {r['steps_per_s']:12,.0f} steps/s  "
-            f"(cpu-time {r['cpu_steps_per_s']:12,.0f}){extra}")
-
-
-def _summary(rows: list[dict]) -> None:
-    speed = [r for r in rows if r["kind"] in ("eager", "compiled")]
-    base = {r["kind"]: r for r in rows if r["kind"].startswith("baseline") and r["threads"] == 1}
-    if not speed:
-        return
-    print("\n# summary (medians)")
-    for Q in sorted({r["Q"] for r in speed}):
-        best = max((r for r in speed if r["Q"] == Q), key=lambda r: r["steps_per_s"])
-        line = (f"Q={Q}: best {best['kind']} with {best['threads']} thread(s): {best['steps_per_s'] / 1e6:.3f} M "
-                f"vehicle-steps/s wall ({best['cpu_steps_per_s'] / 1e6:.3f} M by CPU time)")
-        for name, b in base.items():
-            line += f"; x{best['steps_per_s'] / b['steps_per_s']:.0f} vs {name.removeprefix('baseline_')}"
-        print(line)
-    q729 = [r for r in speed if r["Q"] == 729 and r["steps"] == 3000]
-    if q729:
-        best = max(q729, key=lambda r: r["steps_per_s"])
-        verdict = "meets" if best["steps_per_s"] >= 1e6 else "misses"
-        print(f"target >= 1,000,000 vehicle RK4 steps/s at Q = 729 (3000 steps in <= 2.2 s): {verdict} it "
-              f"({best['wall_s']:.2f} s wall)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,92 @@
+"""What the benchmarks share: the machine's load, a busy core on demand, medians, and test clouds.
+
+Benchmarks import only the package and this file (never ``tests``). Every figure is a median of repeats, a ratio
+is taken between medians measured in the same run, and the load is printed before and after (other jobs share
+this machine: timings are noisy, so repeat a run before trusting a difference of less than ~30 %).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import statistics
+import subprocess
+import sys
+import time
+from typing import Callable, Iterator
+
+import torch
+
+__all__ = ["load_line", "busy_core", "timed", "heavy_skewed_clouds", "grid_cloud"]
+
+
+def load_line() -> str:
+    """``uptime``'s load averages and the CPU count, one line."""
+    try:
+        one, five, fifteen = os.getloadavg()
+        return f"load average {one:.2f}, {five:.2f}, {fifteen:.2f} (1, 5, 15 min) on {os.cpu_count()} CPUs"
+    except OSError:
+        return f"load average unknown, {os.cpu_count()} CPUs"
+
+
+@contextlib.contextmanager
+def busy_core(enabled: bool = True) -> Iterator[None]:
+    """Keep one core busy with another process (``python -c "while True: pass"``) inside the block."""
+    if not enabled:
+        yield
+        return
+    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    time.sleep(0.5)
+    try:
+        yield
+    finally:
+        proc.kill()  # only the process started here, by its handle
+        proc.wait()
+
+
+def timed(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tuple[float, list[float]]:
+    """Median wall time of ``repeats`` calls after ``warmup`` calls, and all the times."""
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times
+
+
+def heavy_skewed_clouds(T: int, Q: int, n: int, seed: int = 0) -> torch.Tensor:
+    """T clouds of Q points in n-D, skewed and heavy-tailed: per coordinate a split Student-t with 3 degrees of
+    freedom (scale 1.8 above zero, 0.6 below: skewness and kurtosis far from a Gaussian's), then a random linear map
+    and shift per cloud.  Shape: (time, batch, state)."""
+    gen = torch.Generator().manual_seed(seed)
+    z = torch.randn(T, Q, n, generator=gen, dtype=torch.float64)
+    chi2 = torch.distributions.Gamma(torch.tensor(1.5, dtype=torch.float64), torch.tensor(0.5, dtype=torch.float64))
+    torch.manual_seed(seed)
+    t3 = z / (chi2.sample((T, Q, n)) / 3.0).sqrt()
+    skewed = torch.where(t3 > 0, 1.8 * t3, 0.6 * t3)
+    A = torch.randn(T, n, n, generator=gen, dtype=torch.float64)
+    shift = 3 * torch.randn(T, 1, n, generator=gen, dtype=torch.float64)
+    return skewed @ A + shift
+
+
+def grid_cloud(T: int, n: int = 12, levels: int = 3, n_params: int = 6, seed: int = 0) -> torch.Tensor:
+    """A smooth random nonlinear map of a levels^n_params parameter grid, growing over time from a point (the shape
+    of a simulated information set).  Shape: (time, batch, state)."""
+    gen = torch.Generator().manual_seed(seed)
+    pts = torch.tensor(list(itertools.product(torch.linspace(-1, 1, levels).tolist(), repeat=n_params)),
+                       dtype=torch.float64)  # (batch, param)
+    A = torch.randn(n_params, n, generator=gen, dtype=torch.float64)
+    B = torch.randn(n_params, n, generator=gen, dtype=torch.float64)
+    C = torch.randn(n_params, n_params, generator=gen, dtype=torch.float64)
+    Wq = torch.randn(n_params, n_params, n, generator=gen, dtype=torch.float64) / n_params
+    tau = torch.linspace(0, 1, T, dtype=torch.float64)[:, None, None]  # (time, 1, 1)
+    lin = pts @ A  # (batch, state)
+    nonlin = torch.sin(1.5 * pts @ C) @ B + torch.einsum("qi,qj,ijk->qk", pts, pts, Wq)
+    rot = torch.randn(n, n, generator=gen, dtype=torch.float64) * 0.3
+    growth = tau * (1 + 2 * tau)
+    drift = torch.randn(n, generator=gen, dtype=torch.float64) * 5 * tau  # (time, 1, state)
+    X = growth * (lin + (0.05 + 2 * tau) * nonlin)  # (time, batch, state)
+    return X + (X @ rot) * tau + drift
