@@ -18,7 +18,7 @@ from typing import Callable, Iterator
 
 import torch
 
-__all__ = ["load_line", "busy_core", "timed", "heavy_skewed_clouds", "grid_cloud"]
+__all__ = ["load_line", "busy_core", "timed", "timed_cpu", "heavy_skewed_clouds", "grid_cloud"]
 
 
 def load_line() -> str:
@@ -47,14 +47,21 @@ def busy_core(enabled: bool = True) -> Iterator[None]:
 
 def timed(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tuple[float, list[float]]:
     """Median wall time of ``repeats`` calls after ``warmup`` calls, and all the times."""
+    return timed_cpu(fn, repeats, warmup)[:2]
+
+
+def timed_cpu(fn: Callable[[], object], repeats: int, warmup: int = 1) -> tuple[float, list[float], float]:
+    """As :func:`timed`, plus the median CPU time of this process per call (all its threads): on a shared machine
+    the CPU time shows the cost of the work itself, the wall time also the wait for a core."""
     for _ in range(warmup):
         fn()
-    times = []
+    walls, cpus = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), times
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), walls, statistics.median(cpus)
 
 
 def heavy_skewed_clouds(T: int, Q: int, n: int, seed: int = 0) -> torch.Tensor:

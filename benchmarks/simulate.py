@@ -14,7 +14,8 @@ Measured in one run, each the median of ``--repeats`` calls after a warm-up call
   out in numpy for one vehicle and integrated with the same RK4 in a Python loop over steps and vehicles
   (``--numpy-vehicles`` x ``--numpy-steps``; it agrees with ``simulate`` to about 1e-12, printed).
 
-Vehicle-steps/s = Q x steps / median wall time. With ``--load`` the ratio default / threads=1 shows what a second
+Vehicle-steps/s = Q x steps / median wall time; "per CPU-second" divides by the process's CPU time instead (all its
+threads), which shows the cost of the work itself when other jobs make the wall time wait for a core. With ``--load`` the ratio default / threads=1 shows what a second
 thread costs when the other core is taken (the issue's bound: the default no more than 1.3x slower than one
 thread). Other jobs share the machine: the load is printed, and a run should be repeated before a difference of
 less than ~30 % is believed.
@@ -32,7 +33,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import busy_core, load_line, timed  # noqa: E402
+from _common import busy_core, load_line, timed, timed_cpu  # noqa: E402
 
 F64 = torch.float64
 GRID_COEFFS = ("B", "z_g", "C_d", "T_surge", "CL_delta_s", "CL_delta_r")
@@ -186,10 +187,11 @@ def main(argv=None) -> int:
     rate = {}
     with busy_core(args.load):
         for label, kw in (("default", {}), ("threads=1", {"threads": 1}), ("threads=2", {"threads": 2})):
-            med, times = timed(lambda: simulate(vehicle, x0, controls, t, **kw), args.repeats)
+            med, times, cpu = timed_cpu(lambda: simulate(vehicle, x0, controls, t, **kw), args.repeats)
             rate[label] = Q * N / med
             print(f"{label:<22} Q={Q} N={N}: median {med:7.3f} s  {rate[label] / 1e6:6.2f} M vehicle-steps/s  "
-                  f"(runs {', '.join(f'{x:.2f}' for x in times)})", flush=True)
+                  f"({Q * N / cpu / 1e6:.2f} M per CPU-second; runs {', '.join(f'{x:.2f}' for x in times)})",
+                  flush=True)
         if args.tensor_steps:
             vt, xt, ct, tt = problem(Q, args.tensor_steps)
             med, _ = timed(lambda: simulate(vt, xt, ct, tt, compile=False, threads=1), max(1, args.repeats // 2))

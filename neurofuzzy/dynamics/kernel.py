@@ -51,7 +51,8 @@ _C_BODY = r"""
 #include <math.h>
 #include <stdint.h>
 
-/* lanes: LN vehicles side by side, so the RK4 stage arithmetic vectorizes */
+/* lanes: LN vehicles side by side (the RK4 stage sums vectorize; the right-hand side is scalar code per lane:
+   a libmvec-vectorised build of it measured slower, 2.7 vs 3.5 M vehicle-steps per CPU-second) */
 #define LANES_LOOP for (int l = 0; l < LN; l++)
 
 #define NSTRIP %(nstrip)d
@@ -59,8 +60,8 @@ _C_BODY = r"""
 #define LN 8  /* vehicles integrated side by side */
 
 /* dy = f(y) for LN vehicles; the terms in the order of neurofuzzy.dynamics.rhs.rhs_rows */
-static void rhs(double y[NS][LN], const double c[3][LN], const double p[NP][LN], int flags, const double *xi,
-                double dy[NS][LN])
+static void rhs(const double (*restrict y)[LN], const double (*restrict c)[LN], const double (*restrict p)[LN],
+                int flags, const double *restrict xi, double (*restrict dy)[LN])
 {
     /* switched-off terms are multiplied by 0 (x - 1 * t is x - t exactly), so the lane loop has no branches */
     const double f_cor = flags & 1 ? 1.0 : 0.0, f_dmp = flags & 2 ? 1.0 : 0.0, f_hull = flags & 4 ? 1.0 : 0.0;
@@ -154,7 +155,7 @@ static void rhs(double y[NS][LN], const double c[3][LN], const double p[NP][LN],
     }
 }
 
-static void axpy(double out[NS][LN], double y[NS][LN], double a, double k[NS][LN])
+static void axpy(double (*restrict out)[LN], const double (*y)[LN], double a, const double (*restrict k)[LN])
 {
     for (int s = 0; s < NS; s++)
         LANES_LOOP out[s][l] = y[s][l] + a * k[s][l];
@@ -263,7 +264,7 @@ def _cpu_key() -> str:
     return "\n".join([platform.machine(), platform.processor(), *lines])
 
 
-_CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fPIC", "-shared")
+_CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared")
 
 
 def _build(cc: str, flags: tuple[str, ...], verbose: bool):
