@@ -1,3 +1,4 @@
+import shutil
 """The README's Python snippets run as written (the pipeline one on the tests' seconds-long config instead of the
 built-in default), and the predictor snippet runs where neurofuzzy cannot be imported, as it claims."""
 
@@ -65,8 +66,11 @@ def test_pipeline_and_predictor_snippets(in_tmp, capsys):
     assert (run / "predictor.ts").is_file() and (run / "predictor.pt2").is_file()
 
     predictor = _block("predictor.ts")
+    shutil.copy(ROOT / "neurofuzzy" / "export" / "safe_load.py", in_tmp)  # the recipe's torch-only .pt2 loader
+    shutil.copytree(run, in_tmp / "out" / "run")  # the recipe reads the folder `neurofuzzy run --out out/run` fills
     report = run_without_package(
-        f"import os\nos.chdir({str(in_tmp)!r})\n" + predictor
+        # a user's script beside the copied safe_load.py: its folder is on sys.path (python -I leaves it off)
+        f"import os, sys\nos.chdir({str(in_tmp)!r})\nsys.path.insert(0, {str(in_tmp)!r})\n" + predictor
         + "\nprint(json.dumps({'traj': list(traj.shape), 'lo': list(lo.shape), 'inside': list(inside.shape),"
           " 'finite': bool(torch.isfinite(traj).all() and torch.isfinite(x).all()),"
           " 'same': float((x - traj[:, -1]).abs().max()), 'method': meta.get('model', '')}))",

@@ -10,7 +10,7 @@ with an ``evalfis``-style :func:`evaluate`, and a scikit-learn-style :class:`ANF
 from neurofuzzy.anfis.clustering import RULE_INITIALISERS, fcm, get_rule_initialiser, kmeans, register_rule_initialiser, subtractive
 from neurofuzzy.anfis.config import ANFISConfig
 from neurofuzzy.anfis.estimator import ANFISRegressor
-from neurofuzzy.anfis.export import export_program, export_torchscript, load_program, load_torchscript, script_model
+from neurofuzzy.anfis.export import describe, export_program, export_torchscript, script_model
 from neurofuzzy.anfis.fis import FIS, evaluate, read_fis, write_fis
 from neurofuzzy.anfis.hybrid import fit_consequents, solve_least_squares
 from neurofuzzy.anfis.membership import MEMBERSHIP_FUNCTIONS, MembershipFunction, get_membership, register_membership
@@ -33,7 +33,7 @@ __all__ = [
     "train_hybrid", "train_gradient", "train_varpro", "StepSizeRule", "TrainResult",
     "rmse", "ndei", "ape",
     "rules_to_text", "membership_table", "plot_memberships",
-    "export_torchscript", "export_program", "load_torchscript", "load_program", "script_model",
+    "export_torchscript", "export_program", "describe", "script_model",
     "Table", "read_table",
     "FIS", "read_fis", "write_fis", "evaluate", "ANFISRegressor",
 ]

@@ -95,14 +95,3 @@ def export_program(model, path, example: Optional[torch.Tensor] = None, *, input
         example = torch.zeros(2, model.n_inputs, dtype=model.consequent.dtype, device=model.consequent.device)
     meta = describe(model, input_names=input_names, output_names=output_names, metadata=metadata)
     return save_program(model, path, (example,), metadata=meta, requires_grad=requires_grad)
-
-
-def load_torchscript(path, map_location=None):
-    """Deprecated alias of :func:`neurofuzzy.export.load_predictor` (``(module, metadata)``), kept only while
-    ``neurofuzzy/anfis/__init__.py`` still imports it; use ``load_predictor``."""
-    from neurofuzzy.export import load_predictor
-
-    return load_predictor(path, map_location=map_location)
-
-
-load_program = load_torchscript  # deprecated alias, as above: load_predictor reads both kinds

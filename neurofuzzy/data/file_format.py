@@ -71,7 +71,11 @@ def _read_payload(path: Path) -> dict:
         head = fh.read(4)
     if head != _ZIP_MAGIC:
         raise ValueError(f"{path}: not a neurofuzzy interval dataset (not a torch zip file)")
-    if not zipfile.is_zipfile(path):
+    try:
+        is_zip = zipfile.is_zipfile(path)
+    except (zipfile.BadZipFile, OSError, ValueError):  # a damaged end-of-archive record can make it raise
+        is_zip = False
+    if not is_zip:
         raise ValueError(f"{path}: truncated or corrupt neurofuzzy dataset file (the zip directory is missing); "
                          f"write it again")
     try:

@@ -32,7 +32,7 @@ def save_infosets(res: InformationSets, path: str | os.PathLike) -> Path:
     d = {
         "format": INFOSETS_FORMAT, "version": INFOSETS_VERSION,
         "t": res.t, "ellipsoids": res.ellipsoids.to_dict(), "j1": res.j1, "v": res.v,
-        "axis": res.tube.axis, "eps_add": res.tube.eps_add, "delta": res.delta,
+        "axis": res.tube.axis.clone(), "eps_add": res.tube.eps_add, "delta": res.delta,
         "state_names": list(res.state_names), "method": res.method,
         "info": {k: v for k, v in res.info.items() if isinstance(v, (int, float, str, bool))},
     }

@@ -5,11 +5,15 @@ The envelope is the range of the training data: every state and actuator value t
 (min and max over the ok training trajectories). x, y, z and ψ are left unbounded (±inf): the model is invariant in
 them by construction (they enter only through the kinematics), so a vehicle elsewhere or heading elsewhere is not
 outside what it knows.
+
+Before anything is written, the selected model is rebuilt from the weights in its checkpoint
+(``checkpoints/candidate_C<rules>.pt``) and rolled out again on every split: its ε-levels must equal the ones the
+run reports (to 1e-6 relative), else the run stops. What is exported is that rebuilt model.
 """
 
 from __future__ import annotations
 
-import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,10 +51,36 @@ def training_envelope(split) -> dict[str, list[float]]:
             "control_hi": u.amax(dim=(0, 1)).tolist()}
 
 
-def make_predictor(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> Any:
+def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> Any:
+    """The selected model rebuilt from its checkpoint's weights, its ε-level on every split recomputed and equal to
+    the reported one (else ValueError naming the checkpoint)."""
+    import torch
+
+    from neurofuzzy.tms.model_space import RESULT_KIND
+    from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
+    from neurofuzzy.tms.scores import score_model
+    from neurofuzzy.tms.selection import SPLITS
+    from neurofuzzy.train import load_checkpoint
+
+    sel, cfg = space.selected, ctx.config
+    path = ctx.path("checkpoints") / f"candidate_C{sel.rules}.pt"
+    ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=cfg.fingerprint())
+    model = PhysicsFuzzyModel.from_payload(ck["model"]).eval()
+    dtype = getattr(torch, cfg.tms.dtype)
+    for split in SPLITS:
+        got, want = score_model(model.rollout, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
+        if not math.isclose(got, want, rel_tol=1e-6, abs_tol=1e-300):
+            raise ValueError(f"{path}: {sel.name} rebuilt from these weights has {split} ε-level {got:.7g}, but the "
+                             f"run reports {want:.7g}: the weights and the reported result disagree (the file was "
+                             f"damaged or edited); nothing was exported. Start a new run in another --out")
+    return model
+
+
+def make_predictor(ctx: RunContext, data: Datasets, space: ModelSpaceResult, model: Any = None) -> Any:
     from neurofuzzy.export import FuzzyPredictor
 
-    cfg, result, model = ctx.config, space.selected, space.selected_model
+    cfg, result = ctx.config, space.selected
+    model = space.selected_model if model is None else model
     fz = data.train.fuzzy
     scores = {k: v.epsilon for k, v in result.scores.items()}
     return FuzzyPredictor(
@@ -70,19 +100,19 @@ def make_predictor(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
 
 def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ExportedPredictor | None:
     """Write ``predictor.ts``, ``predictor.pt2`` and ``selected.pt`` (None when nothing is selected)."""
-    from neurofuzzy.export import save_program, save_torchscript
+    from neurofuzzy.export import save_predictor
     from neurofuzzy.train import save_checkpoint
 
-    result, model = space.selected, space.selected_model
+    result = space.selected
     if result is None:
         ctx.say("  no candidate is adequate: nothing to export")
         return None
-    predictor = make_predictor(ctx, data, space)
-    save_torchscript(predictor, ctx.path("torchscript"))
-    save_program(predictor, ctx.path("export"), method="step")
+    model = verified_model(ctx, data, space)
+    predictor = make_predictor(ctx, data, space, model)
+    save_predictor(predictor, ctx.path("torchscript"), ctx.path("export"), method="step")  # both, or neither
     save_checkpoint(ctx.path("selected"),
                     {**model.checkpoint_payload(), "result": result.to_json(),
-                     "predictor_metadata": json.loads(predictor.metadata_json),
+                     "predictor_metadata": predictor.metadata(),
                      "envelope": training_envelope(data.splits.train)}, kind=SELECTED_KIND,
                     fingerprint=ctx.config.fingerprint())
     ctx.say(f"  wrote predictor.ts and predictor.pt2 (one step of {ctx.config.tms.dt:g} s) for {result.name}")
@@ -97,33 +127,19 @@ def load(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ExportedPr
                              files=("predictor.ts", "predictor.pt2", "selected.pt"))
 
 
-_BUILT_IN = {"format", "format_version", "state_names", "control_names", "param_names", "p_dim", "dt",
-             "epsilon_level", "epsilon_star", "rules", "dtype", "fuzzy", "envelope"}
-
-
 def predictor_from_selected(ckpt: dict) -> Any:
     """The predictor of a run's ``selected.pt`` (its model, metadata and envelope as exported)."""
     from neurofuzzy.export import FuzzyPredictor
     from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 
-    model = PhysicsFuzzyModel.from_payload(ckpt)
-    meta = ckpt["predictor_metadata"]
-    fz, names = meta["fuzzy"], meta["param_names"]
-    return FuzzyPredictor(model, fuzzy_lower=[fz[n][0] for n in names], fuzzy_nominal=[fz[n][1] for n in names],
-                          fuzzy_upper=[fz[n][2] for n in names], state_names=meta["state_names"],
-                          control_names=meta["control_names"], param_names=names, dt=meta["dt"],
-                          epsilon_level=meta["epsilon_level"], epsilon_star=meta["epsilon_star"],
-                          rules=meta["rules"], envelope=ckpt["envelope"],
-                          extra_metadata={k: v for k, v in meta.items() if k not in _BUILT_IN}).eval()
+    return FuzzyPredictor.from_metadata(PhysicsFuzzyModel.from_payload(ckpt), ckpt["predictor_metadata"]).eval()
 
 
-def predictor_from_checkpoint(path: str | os.PathLike, dataset: Any = None) -> tuple[Any, int]:
+def predictor_from_checkpoint(path: str | os.PathLike) -> tuple[Any, int]:
     """``(predictor, horizon)`` of a run's ``selected.pt`` for ``neurofuzzy export`` (horizon 0: the ``.pt2`` is one
-    model step). ``dataset`` is not needed (the file carries the envelope and metadata) and must be None."""
+    model step)."""
     from neurofuzzy.train import load_checkpoint
 
-    if dataset is not None:
-        raise ValueError("--dataset is not needed: selected.pt carries everything the predictor needs")
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file (give a run's selected.pt)")

@@ -19,8 +19,13 @@ report         :class:`~.report.Report`               simulate, tms, proximity, 
 
 A stage marked ``everywhere`` runs on every rank (its work is spread by the executor:
 :mod:`neurofuzzy.pipeline.executor`); the others run on rank 0 only. Every stage is marked done in ``run.json``
-(:class:`~neurofuzzy.pipeline.record.RunRecord`) once its files are written; ``resume=True`` loads the finished
-stages and continues with the first unfinished one.
+(:class:`~neurofuzzy.pipeline.record.RunRecord`) once its files are written, with the SHA-256 of each of them;
+``resume=True`` checks those digests (a file changed since its stage wrote it is named, and the run stops), loads
+the finished stages and continues with the first unfinished one.
+
+The folder is locked for the whole run (:class:`~neurofuzzy.utils.lock.RunFolderLock`, held by rank 0): a second
+``neurofuzzy run`` or ``export`` on it stops at once with the holder's pid; temporary files that a killed run left
+are removed when the lock is taken.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from neurofuzzy.pipeline.context import RunContext
 from neurofuzzy.pipeline.executor import LocalExecutor
 from neurofuzzy.pipeline.record import RunRecord
 from neurofuzzy.tms.selection import CandidateResult
+from neurofuzzy.utils import RunFolderLock, file_digest
 
 __all__ = ["Stage", "STAGES", "run_pipeline", "RunResult"]
 
@@ -50,16 +56,44 @@ class Stage:
     module: ModuleType  # with run(ctx, *inputs) and load(ctx, *inputs)
     needs: tuple[str, ...] = ()
     everywhere: bool = False
+    files: tuple[str, ...] = ()  # what it writes (RUN_FILES keys; a folder: every .pt file in it)
 
 
 STAGES = (
-    Stage("simulate", simulate, (), everywhere=True),
-    Stage("tms", tms, ("simulate",), everywhere=True),
-    Stage("proximity", proximity, ("simulate", "tms")),
-    Stage("infosets", infosets, ("simulate", "tms")),
-    Stage("export", export, ("simulate", "tms")),
-    Stage("report", report, ("simulate", "tms", "proximity", "infosets", "export")),
+    Stage("simulate", simulate, (), everywhere=True, files=("train", "holdout_vectors", "validation", "test")),
+    Stage("tms", tms, ("simulate",), everywhere=True, files=("checkpoints",)),
+    Stage("proximity", proximity, ("simulate", "tms"), files=("proximity",)),
+    Stage("infosets", infosets, ("simulate", "tms"), files=("infosets",)),
+    Stage("export", export, ("simulate", "tms"), files=("torchscript", "export", "selected")),
+    Stage("report", report, ("simulate", "tms", "proximity", "infosets", "export"),
+          files=("summary", "report", "table", "fig_complexity", "fig_proximity", "fig_trajectories")),
 )
+
+
+def _written(ctx: RunContext, stage: Stage) -> dict[str, str]:
+    """Relative path -> SHA-256 of every file ``stage`` wrote (those that exist: a run with no selected model
+    writes no predictor)."""
+    paths = []
+    for key in stage.files:
+        p = ctx.path(key)
+        paths += sorted(p.glob("*.pt")) if p.is_dir() else [p] if p.is_file() else []
+    return {str(p.relative_to(ctx.out)): file_digest(p) for p in paths}
+
+
+def _check_written(ctx: RunContext, stage: Stage) -> None:
+    """A resumed stage's files are the ones it wrote (their digests in ``run.json``), else a one-line error."""
+    recorded = (ctx.record.stages.get(stage.name) or {}).get("files")
+    if recorded is None:
+        return  # a record written before digests were kept
+    for rel, digest in recorded.items():
+        path = ctx.out / rel
+        if not path.is_file():
+            raise ValueError(f"{path}: missing, but the {stage.name} stage wrote it (run.json); restore it, or start "
+                             f"a new run in another --out")
+        now = file_digest(path)
+        if now != digest:
+            raise ValueError(f"{path}: changed since the {stage.name} stage wrote it (run.json has {digest[:19]}…, "
+                             f"the file is {now[:19]}…); restore it, or start a new run in another --out")
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,10 +117,24 @@ def run_pipeline(config: RunConfig, out_dir: str | os.PathLike, *, resume: bool 
     executor = executor or LocalExecutor()
     out = Path(out_dir)
 
-    def open_record() -> RunRecord:
-        out.mkdir(parents=True, exist_ok=True)
-        return RunRecord(out, config.fingerprint(), config.to_dict(), resume=resume)
+    lock = RunFolderLock(out, command="run --resume" if resume else "run")
 
+    def open_record() -> RunRecord:
+        lock.acquire()  # refused at once, naming the holder, if another process has the folder
+        try:
+            lock.remove_stale_temps()  # what a killed run left half-written
+            return RunRecord(out, config.fingerprint(), config.to_dict(), resume=resume)
+        except BaseException:
+            lock.release()
+            raise
+
+    try:
+        return _locked(config, out, resume, progress, echo, executor, open_record)
+    finally:
+        lock.release()
+
+
+def _locked(config, out, resume, progress, echo, executor, open_record) -> RunResult | None:
     record = executor.main(open_record, "opening the run record")
     done = executor.share(None if record is None else sorted(record.stages), "the stages done")
     ctx = RunContext(config=config, out=out, executor=executor, record=record, progress=progress,
@@ -119,15 +167,18 @@ def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[s
         start = time.perf_counter()
         fn = stage.module.load if resumed else stage.module.run
         args = [outputs[n] for n in stage.needs]
+        if resumed:
+            ctx.executor.main(lambda stage=stage: _check_written(ctx, stage), f"checking the {stage.name} files")
         if stage.everywhere:
             value = fn(ctx, *args)
-            if not resumed and ctx.record is not None:
-                ctx.record.mark(stage.name)
+            if not resumed:
+                ctx.executor.main(lambda stage=stage: ctx.record.mark(stage.name, files=_written(ctx, stage)),
+                                  f"recording the {stage.name} stage")
         else:
             def main_only(fn=fn, args=args, stage=stage, resumed=resumed):
                 value = fn(ctx, *args)
                 if not resumed:
-                    ctx.record.mark(stage.name)
+                    ctx.record.mark(stage.name, files=_written(ctx, stage))
                 return value
             value = ctx.executor.main(main_only, f"the {stage.name} stage")
         outputs[stage.name] = value

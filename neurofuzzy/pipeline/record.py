@@ -27,13 +27,16 @@ class RunRecord:
         if self.path.exists() and resume:
             try:
                 old = json.loads(self.path.read_text())
-            except (OSError, json.JSONDecodeError):
-                raise ValueError(f"{self.path}: unreadable run record; start afresh without --resume") from None
-            if old.get("format") != RECORD_FORMAT:
-                raise ValueError(f"{self.path}: not a neurofuzzy run record")
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise ValueError(f"{self.path}: the run record is damaged ({type(exc).__name__}: {exc}), so this "
+                                 f"folder cannot be resumed; run again into another --out") from None
+            if not isinstance(old, dict) or old.get("format") != RECORD_FORMAT \
+                    or not isinstance(old.get("stages", {}), dict):
+                raise ValueError(f"{self.path}: not a neurofuzzy run record (or a damaged one), so this folder "
+                                 f"cannot be resumed; run again into another --out")
             if old.get("fingerprint") != fingerprint:
                 raise ValueError(f"{self.path.parent}: was made by a different config (fingerprint "
-                                 f"{old.get('fingerprint')} != {fingerprint}); use another --out or drop --resume")
+                                 f"{old.get('fingerprint')} != {fingerprint}), so --resume cannot continue it with this one; run this config into another --out")
             self.stages = dict(old.get("stages", {}))
         elif self.path.exists() and not resume:
             old_files = [p.name for p in self.path.parent.iterdir()]

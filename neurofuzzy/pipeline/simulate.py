@@ -119,10 +119,23 @@ def _plan(cfg: RunConfig) -> tuple:
     return vehicle, fuzzy, plan
 
 
+def check_memory(cfg: RunConfig, plan: dict) -> None:
+    """Refuse, before any work, a split whose simulation needs more memory than the machine has (the estimate
+    and how to shrink it in the message: :func:`neurofuzzy.utils.resources.check_simulation_memory`)."""
+    from neurofuzzy.utils.resources import SimulationSize, check_simulation_memory
+
+    sim, lib = cfg.simulation, cfg.library
+    for name, (batch, values, _, _) in plan.items():
+        size = SimulationSize(q=int(values.shape[0]), steps=int(sim.simulation.steps), maneuvers=len(batch),
+                              per_call=min(lib.chunk, len(batch)), control_law=True, dtype=sim.simulation.dtype)
+        check_simulation_memory(size, what=f"the {name} split's simulation")
+
+
 def run(ctx: RunContext) -> Datasets:
     """Simulate and save the four splits (see the module docstring)."""
     cfg = ctx.config
     vehicle, fuzzy, plan = _plan(cfg)
+    check_memory(cfg, plan)
     sim, lib = cfg.simulation, cfg.library
     dtype = getattr(torch, sim.simulation.dtype)
     sets = {}

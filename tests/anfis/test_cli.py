@@ -111,7 +111,7 @@ def test_predict_bad_files(tables, capsys):
     _one_error_line(capsys, main(["anfis", "predict", str(model), text]), "'x' is not a number")
     one = _write(tmp / "one.csv", [[1], [2]])
     _one_error_line(capsys, main(["anfis", "predict", str(model), one]), "has 1 column(s)")
-    _one_error_line(capsys, main(["anfis", "predict", xonly, xonly]), "not a TorchScript model")
+    _one_error_line(capsys, main(["anfis", "predict", xonly, xonly]), "unknown predictor file kind '.csv'")
     # with a target column: predictions plus the RMSE
     assert main(["anfis", "predict", str(model), train]) == 0
     captured = capsys.readouterr()

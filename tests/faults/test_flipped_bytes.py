@@ -20,10 +20,7 @@ from neurofuzzy.utils import UnverifiedFileWarning
 from tests.faults.kinds import KINDS, make
 
 
-# neurofuzzy/data/file_format.py calls zipfile.is_zipfile, which raises BadZipFile ("zipfiles that span multiple
-# disks are not supported") for a flipped disk-number byte of the zip's end record instead of returning False
-_KNOWN = {"dataset": [pytest.mark.xfail(raises=zipfile.BadZipFile, strict=False,
-                                        reason="file_format.py: is_zipfile raises BadZipFile for a damaged end record")]}
+_KNOWN: dict = {}  # kinds with a known gap (none: file_format.py's damaged end record is now one line)
 
 
 def record_spans(path):

@@ -33,6 +33,7 @@ from tests.export.blocked import run_without_package
 TINY = Path(__file__).with_name("tiny_control.toml")
 ROOT = Path(__file__).resolve().parents[2]
 CHECK = ROOT / "experiments" / "check_run.py"
+SESSION_FILES = ("run.json", ".neurofuzzy.lock")  # rewritten by every session: the record and the folder's lock
 RPM_OUTSIDE, RUDDER_OUTSIDE = 1525.0, 0.3  # rpm (the envelope stops at 1500), rad (15° = 0.26 rad)
 
 
@@ -279,13 +280,13 @@ def test_exported_predictor_without_the_package(tiny, splits, selected_model, tm
 # --------------------------------------------------------------------------------- 5. resume and predict
 def test_resume_redoes_nothing_and_a_second_run_is_refused(tiny, capsys):
     cfg, out, result, summary = tiny
-    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "run.json"}
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name not in SESSION_FILES}
     again = run_pipeline(cfg, out, resume=True, progress=False, echo=print)
     printed = capsys.readouterr().out
     assert all(f"[{s}] (resumed)" in printed for s in ("simulate", "tms", "export", "report"))
     assert [r.to_json() for r in again.results] == [r.to_json() for r in result.results]
     assert again.summary["candidates"] == summary["candidates"] and again.selected.name == summary["selected"]
-    now = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "run.json"}
+    now = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name not in SESSION_FILES}
     assert now == stamps  # nothing rewritten: no refit, no re-export, no new report or TensorBoard events
     with pytest.raises(ValueError, match=r"holds an earlier run; pass --resume to continue it, or choose an empty"):
         run_pipeline(cfg, out, progress=False, echo=None)
