@@ -210,8 +210,7 @@ def main(argv=None) -> int:
     print(f"# after: {load_line()}")
     print(f"# default: {rate['default'] / 1e6:.2f} M vehicle-steps/s = {rate['default'] / rate['numpy']:.0f}x the numpy "
           f"per-vehicle simulator, {rate['default'] / rate.get('tensor', float('nan')):.0f}x the tensor path; "
-          f"threads=1 / default time ratio {rate['default'] / rate['threads=1']:.2f} (default slower than one "
-          f"thread by {rate['threads=1'] / rate['default']:.2f}x; bound 1.3x)")
+          f"time default / threads=1 = {rate['threads=1'] / rate['default']:.2f} (the bound on a busy machine: 1.3)")
     verdict = "meets" if rate["default"] >= 1e6 else "misses"
     print(f"# target >= 1 M vehicle-steps/s at Q = 729, N = 3000 with default arguments: {verdict} it")
     return 0

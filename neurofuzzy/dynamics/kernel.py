@@ -363,7 +363,7 @@ def run_kernel(fn, y: torch.Tensor, commands: torch.Tensor, P: torch.Tensor, xi:
     if threads == 1:
         fn(Q, 0, Q, nsteps, *args)
     else:  # small blocks taken in turn: a thread on a busy core simply takes fewer of them
-        block = max(8, -(-Q // (8 * threads)) // 8 * 8)
+        block = max(8, Q // (16 * threads) // 8 * 8)
         starts = iter(range(0, Q, block))
         lock = threading.Lock()
 

@@ -63,10 +63,12 @@ __all__ = ["simulate", "DEFAULT_PITCH_LIMIT", "KERNEL_THREAD_CROSSOVER", "TENSOR
 DEFAULT_PITCH_LIMIT = math.radians(85.0)
 
 #: Q from which the C kernel integrates slices of the batch on every core by default (below it one thread); its
-#: threads take small blocks of vehicles in turn, so a busy core slows the call down by at most its share
-KERNEL_THREAD_CROSSOVER = 64
-#: Q from which the tensor path uses torch's intra-op threads on every core (below it one: see benchmarks/threads.py)
-TENSOR_THREAD_CROSSOVER = 50_000
+#: threads take small blocks of vehicles in turn, so a thread on a busy core takes fewer of them (measured with
+#: benchmarks/threads.py: two threads pay from Q = 256 on an idle 2-core machine)
+KERNEL_THREAD_CROSSOVER = 256
+#: Q from which the tensor path uses torch's intra-op threads on every core (below it one). Measured: two threads
+#: never paid up to Q = 10^4 (0.99-1.26x the time idle) and cost up to 90x with a busy core (Q = 729)
+TENSOR_THREAD_CROSSOVER = 10**6
 
 ControlLaw = Callable[[float, torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -297,7 +299,9 @@ class _Run:
         xi = strip_positions(torch.float64).flatten().contiguous()
         hs = (self.t[1:] - self.t[:-1]).contiguous()
         y, flags, N, r = self.y.contiguous(), kernel_flags(terms), self.N, 1
-        step = 1 if law is not None else max(1, N // 100)
+        # one call for the whole run unless a progress bar or a strict stop needs the steps in 1 % chunks (each
+        # call ends with the threads waiting for each other)
+        step = 1 if law is not None else (max(1, N // 100) if (bar.enabled or strict) else N)
         for s in range(0, N, step):
             e = min(N, s + step)
             if law is not None:

@@ -52,7 +52,8 @@ def _inverse_moments(P: torch.Tensor, u: torch.Tensor):
 
 def _run_inner(P, u, tol, budget, step, newton_every: int = 0):
     """Iterate ``step`` on active points P (b, K, d) lifted from weights u (b, K) until the gap <= tol or the
-    budget runs out; clouds leave the batch when done, M^{-1} is recomputed every _REFRESH steps."""
+    budget runs out; clouds leave the batch when done (the batch is compacted as soon as half of it is done),
+    M^{-1} is recomputed every _REFRESH steps and at each compaction."""
     b, K, d = P.shape
     u = u.clone()
     it_out = torch.zeros(b, dtype=torch.int64)
@@ -70,8 +71,9 @@ def _run_inner(P, u, tol, budget, step, newton_every: int = 0):
             kmin, k = torch.where(ul > 0, kap, torch.full_like(kap, float("inf"))).min(1)
             gap = torch.maximum(kmax / d - 1, 1 - kmin / d)
             active = (gap > tol) & (count < lim)
-            if not active.any():
-                break
+            n_active = int(active.sum())
+            if n_active == 0 or (r >= 8 and 2 * n_active < nb):
+                break  # none left, or most are done: compact the batch (the finished clouds cost as much as live ones)
             if newton_every and r % newton_every == newton_every - 1:
                 ul = _newton_step(Pl, ul, Minv, kap, active)
                 Minv, kap = _inverse_moments(Pl, ul)

@@ -14,8 +14,11 @@ import torch
 __all__ = ["as_points", "as_positive_vector", "auto_chunk", "ELLIPSOID_THREAD_CROSSOVER"]
 
 #: points per solved chunk (clouds x points) from which the ellipsoid solvers use every core by default (below it
-#: one intra-op thread; see neurofuzzy.utils.threads and benchmarks/threads.py)
-ELLIPSOID_THREAD_CROSSOVER = 2_000_000
+#: one intra-op thread; see neurofuzzy.utils.threads). Measured with benchmarks/threads.py on the 2-core machine: a
+#: second torch thread gained at most 1.2x when the machine was idle (8 clouds of 10^4 points) and cost up to 19x
+#: when another process held a core (64 clouds of 729 points), so the default chunk (at most ~1.3 M points, see
+#: auto_chunk) always runs on one thread; threads= or neurofuzzy.utils.threads.set_threads asks for more
+ELLIPSOID_THREAD_CROSSOVER = 10**8
 #: bytes of one (clouds, points, state + 1) working array of a solved chunk
 _CHUNK_BYTES = 2**27
 
