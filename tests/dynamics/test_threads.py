@@ -68,3 +68,31 @@ def test_scoped_threads_restores_the_override():
     assert th.threads_for(1) == 3
     with th.scoped_threads(None):
         assert th.threads_for(1) == 3
+
+
+def test_simulate_picks_kernel_threads_by_q(monkeypatch):
+    """The kernel's thread count is chosen from Q before the tensor-path setting changes torch's count."""
+    import importlib
+
+    from neurofuzzy.dynamics import remus100, simulate
+
+    kernel = importlib.import_module("neurofuzzy.dynamics.kernel")
+    sim = importlib.import_module("neurofuzzy.dynamics.simulate")  # the module (the package exports the function)
+
+    if kernel.load_kernel() is None:
+        pytest.skip("no C compiler")
+    seen = []
+    real = sim._Run.integrate_kernel
+
+    def spy(self, fn, terms, law, cmd_sched, bar, strict, n_threads):
+        seen.append(n_threads)
+        return real(self, fn, terms, law, cmd_sched, bar, strict, n_threads)
+
+    monkeypatch.setattr(sim._Run, "integrate_kernel", spy)
+    t = torch.arange(3, dtype=torch.float64) * 0.1
+    x0 = torch.zeros(12, dtype=torch.float64)
+    x0[6] = 1.0
+    cmd = torch.tensor([0.0, 0.0, 1000.0], dtype=torch.float64).expand(3, 3)
+    for Q in (8, sim.KERNEL_THREAD_CROSSOVER):
+        simulate(remus100(z_g=torch.full((Q,), 0.02)), x0, cmd, t)
+    assert seen == [1, th._TORCH_DEFAULT]
