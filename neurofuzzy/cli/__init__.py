@@ -20,7 +20,7 @@ import sys
 import warnings
 from typing import Sequence
 
-__all__ = ["main", "CLIError", "COMMAND_MODULES", "launched_by_torchrun", "describe_system_error"]
+__all__ = ["main", "CLIError"]
 
 #: sub-command modules, in the order ``--help`` lists them
 COMMAND_MODULES = ("simulate", "infosets", "plot", "anfis", "run", "export", "predict")

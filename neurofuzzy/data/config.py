@@ -42,8 +42,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from neurofuzzy.data.checks import boolean, check_keys, check_table, choice, integer, real, string
-from neurofuzzy.utils.tables import check_exact_names
+from neurofuzzy.utils.validate import boolean, choice, integer, real, string
+from neurofuzzy.utils.validate import exact_names as check_exact_names, keys as check_keys, table as check_table
 from neurofuzzy.fuzzy import SAMPLERS, FuzzyVector, TriangularFuzzyNumber
 from neurofuzzy.utils import read_toml, write_toml
 

@@ -24,6 +24,6 @@ from neurofuzzy.distributed.simulate import distributed_simulate_dataset
 
 __all__ = [
     "is_distributed", "init_distributed", "get_context", "shutdown", "DistContext", "DistributedError",
-    "barrier", "broadcast_object", "gather_objects", "on_rank0", "agree", "gather_rows", "shard_bounds",
-    "shard_sizes", "distributed_simulate_dataset", "distributed_infosets", "distributed_infosets_from_arrays",
+    "barrier", "broadcast_object", "gather_objects", "on_rank0", "agree", "shard_bounds", "shard_sizes",
+    "distributed_simulate_dataset", "distributed_infosets",
 ]

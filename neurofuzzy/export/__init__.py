@@ -14,4 +14,4 @@ copy it to load a ``.pt2`` safely where neurofuzzy is not installed.
 from neurofuzzy.export.files import load_predictor, save_predictor, save_program, save_torchscript
 from neurofuzzy.export.predictor import FuzzyPredictor, box_points
 
-__all__ = ["FuzzyPredictor", "box_points", "save_torchscript", "save_program", "save_predictor", "load_predictor"]
+__all__ = ["FuzzyPredictor", "save_torchscript", "save_program", "save_predictor", "load_predictor"]

@@ -113,7 +113,7 @@ def _envelope_tensors(envelope: Optional[Dict[str, Sequence[float]]], n_x: int, 
         return {"state_lo": torch.full((n_x,), -inf, dtype=dtype), "state_hi": torch.full((n_x,), inf, dtype=dtype),
                 "control_lo": torch.full((n_u,), -inf, dtype=dtype),
                 "control_hi": torch.full((n_u,), inf, dtype=dtype)}
-    from neurofuzzy.utils import check_exact_names
+    from neurofuzzy.utils.validate import exact_names as check_exact_names
 
     check_exact_names(envelope, ENVELOPE_KEYS, "envelope", noun="the keys ")
     out = {k: torch.as_tensor(envelope[k], dtype=dtype).reshape(-1) for k in ENVELOPE_KEYS}

@@ -20,8 +20,6 @@ __all__ = [
     "parameter_set",
     "SAMPLERS",
     "register_sampler",
-    "grid_axis",
     "extend",
     "triangular_membership",
-    "check_alpha",
 ]

@@ -1,6 +1,6 @@
 """Training machinery that knows no model: the loop, its config, checkpoints and TensorBoard logging.
 
-``neurofuzzy.tms`` builds the tube-constrained training of the fuzzy dynamic models on top of it.
+``neurofuzzy.tms`` uses its checkpoints and TensorBoard logger for the candidates of the target model space.
 """
 
 from neurofuzzy.train.checkpoint import (CHECKPOINT_FORMAT, CHECKPOINT_VERSION, CheckpointError, load_checkpoint,
@@ -9,7 +9,5 @@ from neurofuzzy.train.config import TrainConfig
 from neurofuzzy.train.logging import TensorBoardLogger
 from neurofuzzy.train.loop import LoopState, NonFiniteLossError, make_optimizer, train_loop
 
-__all__ = [
-    "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CheckpointError", "LoopState", "NonFiniteLossError",
-    "TensorBoardLogger", "TrainConfig", "load_checkpoint", "make_optimizer", "save_checkpoint", "train_loop",
-]
+__all__ = ["TrainConfig", "train_loop", "NonFiniteLossError", "TensorBoardLogger", "save_checkpoint", "load_checkpoint",
+           "CheckpointError"]

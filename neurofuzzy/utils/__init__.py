@@ -9,13 +9,8 @@ from neurofuzzy.utils.paths import OutputPathError, check_output_file, check_out
 from neurofuzzy.utils.progress import Progress
 from neurofuzzy.utils.resources import (ResourceError, SimulationSize, available_memory_bytes, check_simulation_memory,
                                         estimate_simulation_bytes)
-from neurofuzzy.utils.tables import check_exact_names, check_table_keys
 
-__all__ = ["Progress", "check_table_keys", "check_exact_names", "atomic_write_bytes", "atomic_torch_save", "read_toml",
-           "write_toml", "save_png", "current_umask",
-           "IntegrityError", "UnverifiedFileWarning", "content_hash", "file_digest", "load_torch_file",
-           "verify_content_hash",
-           "FolderLockedError", "RunFolderLock", "remove_stale_temps",
-           "OutputPathError", "check_output_file", "check_output_folder",
-           "ResourceError", "SimulationSize", "available_memory_bytes", "check_simulation_memory",
-           "estimate_simulation_bytes"]
+__all__ = ["Progress", "atomic_write_bytes", "atomic_torch_save", "read_toml", "write_toml", "save_png",
+           "load_torch_file", "file_digest", "IntegrityError", "RunFolderLock", "FolderLockedError",
+           "check_output_file", "check_output_folder", "OutputPathError", "SimulationSize", "check_simulation_memory",
+           "ResourceError"]
