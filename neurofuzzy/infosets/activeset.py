@@ -30,11 +30,12 @@ def kumar_yildirim(Y: torch.Tensor, seed: int = 0) -> torch.Tensor:
     basis = Y.new_zeros(B, n, 0)
     tiny = 1e-12 * Y.abs().amax((1, 2)).unsqueeze(-1)
     picks = []
+    Yt = Y.mT.contiguous()  # (batch, coords, points): b^T Y^T is a faster batched product than Y b (same numbers)
     for i in range(n):
         b = dirs[:, i]
         b = b - (basis @ (basis.mT @ b.unsqueeze(-1))).squeeze(-1)
         b = b / b.norm(dim=-1, keepdim=True).clamp_min(1e-300)
-        proj = (Y @ b.unsqueeze(-1)).squeeze(-1)  # (batch, points)
+        proj = (b.unsqueeze(1) @ Yt).squeeze(1)  # (batch, points)
         hi, lo = proj.argmax(1), proj.argmin(1)
         picks += [hi, lo]
         diff = Y[ar, hi] - Y[ar, lo]

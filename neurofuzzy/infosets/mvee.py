@@ -39,6 +39,7 @@ __all__ = ["mvee", "DEFAULT_TOL"]
 #: default relative gap of the Todd-Yildirim stopping test
 DEFAULT_TOL = 1e-6
 _REFRESH = 64  # iterations between recomputing M^{-1} from scratch (bounds rank-1 drift)
+_COMPACT_AFTER, _COMPACT_BELOW = 4, 0.75  # compact the batch after this many iterations once this fraction is live
 
 
 def _inverse_moments(P: torch.Tensor, u: torch.Tensor):
@@ -72,7 +73,7 @@ def _run_inner(P, u, tol, budget, step, newton_every: int = 0):
             gap = torch.maximum(kmax / d - 1, 1 - kmin / d)
             active = (gap > tol) & (count < lim)
             n_active = int(active.sum())
-            if n_active == 0 or (r >= 8 and 2 * n_active < nb):
+            if n_active == 0 or (r >= _COMPACT_AFTER and n_active < _COMPACT_BELOW * nb):
                 break  # none left, or most are done: compact the batch (the finished clouds cost as much as live ones)
             if newton_every and r % newton_every == newton_every - 1:
                 ul = _newton_step(Pl, ul, Minv, kap, active)
@@ -149,9 +150,9 @@ def _pairwise_step(P, u, Minv, kap, ar, j, k, kmax, kmin, active, d):
     """Move weight t from the supported point k of least kappa to the point j of largest kappa (a Todd-Yildirim
     pair in one step). det M' / det M = (1 + t k_j)(1 - t k_k) + t^2 k_jk^2 is maximised at
     t = (k_j - k_k) / (2 (k_j k_k - k_jk^2)), clipped to u_k (then k is dropped); M^{-1} by a rank-2 Woodbury update."""
-    gj = (Minv @ P[ar, j].unsqueeze(-1)).squeeze(-1)
-    gk = (Minv @ P[ar, k].unsqueeze(-1)).squeeze(-1)
-    kjk = (gj * P[ar, k]).sum(-1)
+    pjk = torch.stack([P[ar, j], P[ar, k]], -1)  # (batch, coords, 2)
+    gj, gk = (Minv @ pjk).unbind(-1)  # one batched product for both points
+    kjk = (gj * pjk[..., 1]).sum(-1)
     t = (kmax - kmin) / (2 * (kmax * kmin - kjk * kjk)).clamp_min(1e-300)
     uk = u[ar, k]
     drop = (t >= uk) & active
@@ -161,8 +162,7 @@ def _pairwise_step(P, u, Minv, kap, ar, j, k, kmax, kmin, active, d):
     z11 = t * (1 - t * kmin) / det
     z12 = t * t * kjk / det  # = z21
     z22 = -t * (1 + t * kmax) / det
-    Pj = (P @ gj.unsqueeze(-1)).squeeze(-1)  # (batch, active)
-    Pk = (P @ gk.unsqueeze(-1)).squeeze(-1)
+    Pj, Pk = (P @ torch.stack([gj, gk], -1)).unbind(-1)  # (batch, active) each
     gj_, gk_ = gj.unsqueeze(-1), gk.unsqueeze(-1)
     Minv = Minv - (z11[:, None, None] * gj_ * gj_.mT + z12[:, None, None] * (gj_ * gk_.mT + gk_ * gj_.mT)
                    + z22[:, None, None] * gk_ * gk_.mT)

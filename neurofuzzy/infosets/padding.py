@@ -43,9 +43,10 @@ def padding_delta(points: torch.Tensor, *, eps_add=None, delta=None, rel: float 
         raise ValueError(f"rel must be positive; got {rel}")
     if eps_add is not None:
         return rel * as_positive_vector(eps_add, n, name="eps_add").sqrt()
-    flat = points.reshape(-1, n)
-    scale = flat.amax(0) - flat.amin(0)
-    scale = torch.where(scale > 0, scale, flat.abs().amax(0))
+    lo, hi = torch.aminmax(points.reshape(-1, points.shape[-2], n), dim=1)  # per cloud first: a fast reduction
+    lo, hi = lo.amin(0), hi.amax(0)
+    scale = hi - lo
+    scale = torch.where(scale > 0, scale, torch.maximum(hi.abs(), lo.abs()))
     scale = torch.where(scale > 0, scale, torch.ones_like(scale))
     return rel * scale
 

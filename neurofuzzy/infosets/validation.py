@@ -59,8 +59,9 @@ def as_points(points, *, name: str = "points", min_points: int = 2) -> torch.Ten
             "For a single trajectory, repeat it or use the tube (eq. 7) directly."
         )
     points = points.to(torch.float64)
-    bad = ~torch.isfinite(points)
-    if bad.any():
+    # a finite sum means every entry is finite (NaN and inf propagate); only otherwise look for the culprits
+    bad = None if bool(torch.isfinite(points.sum())) else ~torch.isfinite(points)
+    if bad is not None and bad.any():
         t, q, i = (int(k) for k in bad.nonzero()[0])
         raise ValueError(
             f"{name} contains NaN or inf ({int(bad.sum())} entries; first at time {t}, point {q}, state {i}); "
