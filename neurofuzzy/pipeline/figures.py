@@ -3,6 +3,7 @@ maneuver (matplotlib, Agg). Each takes the run's ``summary.json`` document or th
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import torch
@@ -15,35 +16,65 @@ __all__ = ["complexity_figure", "proximity_figure", "trajectories_figure", "open
 #: the unit of each state, for axis labels
 UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad", "theta": "rad", "psi": "rad", "u": "m/s", "v": "m/s",
          "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+_MEANING = {"x": "north", "y": "east", "z": "depth", "phi": "roll", "theta": "pitch", "psi": "yaw", "u": "surge",
+            "v": "sway", "w": "heave", "p": "roll rate", "q": "pitch rate", "r": "yaw rate"}
 
 
 def complexity_figure(summary: dict, path: Path) -> Path:
+    """ε-level of every candidate on every split against its rule count (log scale), ε*, each baseline's test
+    ε-level as a dotted line named at its end, inadequate candidates crossed and the selected one ringed."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     from neurofuzzy.utils import save_png
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    cands = [r for r in summary["candidates"] if r["kind"] == "candidate"]
-    marks = {"train": "o-", "holdout_vectors": "s-", "validation": "^-", "test": "D-"}
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    cands = sorted((r for r in summary["candidates"] if r["kind"] == "candidate"), key=lambda r: r["rules"])
+    rules = [r["rules"] for r in cands]
+    marks = {"train": "o-", "holdout_vectors": "s-", "validation": "^-", "test": "D--"}
     for s in SPLITS:
-        ax.plot([r["rules"] for r in cands], [r["scores"][s]["epsilon"] for r in cands], marks[s],
-                label=f"candidates, {s}")
-    for r in summary["candidates"]:
-        if r["kind"] == "baseline" and r["scores"].get(REPORTING, {}).get("epsilon") is not None:
-            ax.axhline(r["scores"][REPORTING]["epsilon"], ls=":", lw=1, color="grey")
-            ax.text(max(1, min(c["rules"] for c in cands)), r["scores"][REPORTING]["epsilon"],
-                    f" {r['name']} (test)", fontsize=7, va="bottom", color="dimgrey")
-    ax.axhline(summary["epsilon_star"], color="red", lw=1.2, label="ε*")
+        eps = [_finite(r["scores"].get(s, {}).get("epsilon")) for r in cands]
+        role = "reports" if s == REPORTING else "selects"
+        ax.plot(rules, eps, marks[s], label=f"candidates on {s} ({role})")
+    eps_all = [[_finite(r["scores"].get(s, {}).get("epsilon")) for s in SPLITS] for r in cands]
+    worst = [max((e for e in row if math.isfinite(e)), default=float("nan")) for row in eps_all]
+    lost = [c for c, row in zip(rules, eps_all) if not all(math.isfinite(e) for e in row)]
+    if lost:  # a rollout that diverged: its ε-level is inf (null in summary.json), drawn at the top edge
+        ax.plot(lost, [0.97] * len(lost), "k^", ms=8, ls="none", transform=ax.get_xaxis_transform(),
+                label="ε not finite on a split (a rollout diverged), at the top edge")
+    bad = [(c, w) for r, c, w in zip(cands, rules, worst) if r["status"] != "adequate"]
+    if bad:
+        ax.plot([c for c, _ in bad], [w for _, w in bad], "kx", ms=11, mew=2, ls="none",
+                label="inadequate: ε > ε* on a selecting split (✕ at its largest ε)")
+    sel = next((r for r in cands if r["name"] == summary["selected"]), None)
+    if sel is not None:
+        ax.plot([sel["rules"]], [worst[cands.index(sel)]], "o", ms=16, mfc="none", mec="k", mew=1.5, ls="none",
+                label=f"selected: {sel['name']}, the first adequate candidate")
+    base = [r for r in summary["candidates"] if r["kind"] == "baseline"
+            and r["scores"].get(REPORTING, {}).get("epsilon") is not None]
+    x_text = min(rules) if rules else 1
+    for k, r in enumerate(base):
+        e = r["scores"][REPORTING]["epsilon"]
+        ax.axhline(e, ls=":", lw=1, color="grey", label="baselines on test (each named at its line)" if k == 0 else None)
+        ax.text(x_text, e, f"  {r['name']}", fontsize=7, va="bottom", ha="left", color="dimgrey")
+    ax.axhline(summary["epsilon_star"], color="red", lw=1.2, label=f"ε* = {summary['epsilon_star']:g} (required)")
     ax.set_yscale("log")
-    ax.set_xlabel("rules C")
-    ax.set_ylabel("ε-level (dimensionless, log scale)")
-    ax.set_title("Scale of complexity: ε-level of each candidate on each split; baselines dotted (test split)")
-    ax.legend(fontsize=7)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("rules C of the candidate (count)")
+    ax.set_ylabel("ε-level s (dimensionless, in D_add units)")
+    ax.set_title(f"Scale of complexity: ε-level of each candidate per split (ε* = {summary['epsilon_star']:g})",
+                 fontsize=11)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
     fig.tight_layout()
     return save_png(fig, path)
+
+
+def _finite(v) -> float:
+    """A summary.json number (None for NaN or inf) as a float that matplotlib leaves out (NaN)."""
+    return float("nan") if v is None else float(v)
 
 
 def open_loop_maneuver(split) -> int:
@@ -55,7 +86,8 @@ def open_loop_maneuver(split) -> int:
 
 
 def proximity_figure(summary: dict, path: Path) -> Path:
-    """μ_Ẽ of eq. 8: each α-cut [min r, max r] drawn at height α, ε* marked."""
+    """μ_Ẽ of eq. 8: each α-cut [min r, max r] drawn at height α, the membership's two sides dotted, ε* marked;
+    left at the cuts' own scale, right against ε*."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -63,20 +95,30 @@ def proximity_figure(summary: dict, path: Path) -> Path:
 
     from neurofuzzy.utils import save_png
 
-    prox = summary["proximity"]
-    fig, ax = plt.subplots(figsize=(6, 3.2))
-    for a, lo, hi in zip(prox["alphas"], prox["lower"], prox["upper"]):
-        ax.plot([lo, hi], [a, a], "C0-", lw=2)
-        ax.plot([lo, hi], [a, a], "C0|", ms=8)
-    ax.plot(prox["lower"], prox["alphas"], "C0:", lw=0.8)
-    ax.plot(prox["upper"], prox["alphas"], "C0:", lw=0.8)
-    ax.axvline(summary["epsilon_star"], color="red", lw=1, label="ε*")
-    ax.set_xlabel("proximity r (tube level, dimensionless)")
-    ax.set_ylabel("membership α")
-    ax.set_ylim(-0.05, 1.05)
-    ax.set_title(f"Fuzzy proximity μ_Ẽ (eq. 8) on {prox['maneuver']}: N = {prox['necessity']:g}, "
-                 f"Π = {prox['possibility']:g}", fontsize=9)
-    ax.legend(fontsize=8)
+    prox, eps_star = summary["proximity"], float(summary["epsilon_star"])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    ends = [v for v in prox["lower"] + prox["upper"] if v is not None and math.isfinite(v)]
+    for ax, zoom in zip(axes, (True, False)):
+        for k, (a, lo, hi) in enumerate(zip(prox["alphas"], prox["lower"], prox["upper"])):
+            ax.plot([lo, hi], [a, a], "C0-", lw=2, label="α-cut Ẽ_α = [min r, max r] over the α-cut box of p̃"
+                    if k == 0 else None)
+            ax.plot([lo, hi], [a, a], "C0|", ms=8)
+        ax.plot(prox["lower"], prox["alphas"], "C0:", lw=0.8, label="μ_Ẽ's sides (the cuts' ends joined)")
+        ax.plot(prox["upper"], prox["alphas"], "C0:", lw=0.8)
+        ax.axvline(eps_star, color="red", lw=1, label=f"ε* = {eps_star:g}")
+        if zoom and ends:
+            lo, hi = min(ends), max(ends)
+            pad = 0.1 * (hi - lo) if hi > lo else 0.05 * max(abs(hi), 1e-12)
+            ax.set_xlim(lo - pad, hi + pad)
+        elif ends:
+            ax.set_xlim(0.0, 1.1 * max(max(ends), eps_star))
+        ax.set_xlabel("r(p): max over time of q (dimensionless, D_add units)")
+        ax.set_title("at the α-cuts' own scale" if zoom else "against ε* (from r = 0)", fontsize=9)
+    axes[0].set_ylabel("membership α (dimensionless)")
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[1].legend(fontsize=7, loc="best")
+    fig.suptitle(f"Fuzzy proximity μ_Ẽ (eq. 8) on test maneuver {prox['maneuver']}: necessity "
+                 f"{prox['necessity']:g}, possibility {prox['possibility']:g} of r ≤ ε*", fontsize=10)
     fig.tight_layout()
     return save_png(fig, path)
 
@@ -102,22 +144,29 @@ def trajectories_figure(cfg, split, predictor, path: Path, maneuver: int = 0) ->
     lo, hi = predictor.alpha_tube(x0, u, alphas)
     nom = predictor.rollout(x0, u, predictor.fuzzy_nominal[None])[0]
     half = (cfg.tms.epsilon_star * split.eps_add[maneuver]).sqrt()
-    fig, axes = plt.subplots(len(cfg.report.states), 1, figsize=(9, 2.3 * len(cfg.report.states)), sharex=True)
+    n_alpha = len(cfg.report.alphas)
+    fig, axes = plt.subplots(len(cfg.report.states), 1, figsize=(10, 2.3 * len(cfg.report.states) + 1.2),
+                             sharex=True)
     axes = list(axes) if len(cfg.report.states) > 1 else [axes]
     for ax, s in zip(axes, cfg.report.states):
         i = STATE_NAMES.index(s)
+        first = ax is axes[0]
         for w in range(W):
-            ax.plot(t, true[w, :, i], color="0.6", lw=0.5)
-        for a in range(len(cfg.report.alphas)):
-            ax.fill_between(t, lo[0, a, :, i], hi[0, a, :, i], alpha=0.25, color="C0",
-                            label=f"model α = {cfg.report.alphas[a]:g}" if ax is axes[0] else None)
-        ax.plot(t, nom[:, i], color="C0", lw=1)
-        ax.plot(t, nom[:, i] - half[i], "k:", lw=0.8)
+            ax.plot(t, true[w, :, i], color="0.6", lw=0.5,
+                    label=f"the vehicle at each of the {W} parameter vectors (the inclusion)" if first and w == 0
+                    else None)
+        for a in range(n_alpha):  # lower levels are the wider bands: lighter
+            ax.fill_between(t, lo[0, a, :, i], hi[0, a, :, i], alpha=0.15 + 0.25 * a / max(1, n_alpha - 1),
+                            color="C0", lw=0, label=f"model's α-level tube, α = {cfg.report.alphas[a]:g}"
+                            if first else None)
+        ax.plot(t, nom[:, i], color="C0", lw=1, label="model at p0" if first else None)
+        ax.plot(t, nom[:, i] - half[i], "k:", lw=0.8, label="model at p0 ± √(ε*·ε_add,i): the ε* tube's half-width"
+                if first else None)
         ax.plot(t, nom[:, i] + half[i], "k:", lw=0.8)
-        ax.set_ylabel(f"{s} ({UNITS[s]})")
-    axes[0].set_title(f"Test maneuver {split.maneuver_names[maneuver]}: inclusion (grey), model α-level tube "
-                      f"(blue), tube ±√(ε* D_add) around the model at p0 (dotted)", fontsize=8)
-    axes[0].legend(fontsize=7, loc="upper right")
+        ax.set_ylabel(f"{s}, {_MEANING[s]} ({UNITS[s]})")
+    fig.suptitle(f"Test maneuver {split.maneuver_names[maneuver]}: the inclusion, the selected model's α-level tube "
+                 f"and the ε* tube around it", fontsize=10)
+    axes[0].legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.02), ncol=2, frameon=False)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
     return save_png(fig, path)

@@ -26,7 +26,7 @@ from neurofuzzy.tms.model_space import ModelSpaceResult
 from neurofuzzy.tms.selection import REPORTING, SELECTING, SPLITS, CandidateResult
 
 __all__ = ["Report", "run", "load", "build_summary", "candidates_of", "table_markdown", "final_line", "SELECTION_RULE",
-           "SUMMARY_FORMAT"]
+           "SUMMARY_FORMAT", "GLOSSARY", "glossary_markdown"]
 
 SUMMARY_FORMAT = "neurofuzzy-run-summary"
 
@@ -55,6 +55,103 @@ EPSILON_TEXT = ("ε-level s = max over maneuvers, parameter vectors and times of
                 "same p; every true state lies in the tube E(x̂, s·D_add) around the prediction. D_add = "
                 "diag(max((k·d_i)², floor)) per maneuver, d_i the inclusion's largest deviation from its nominal "
                 "trajectory in state i (or the [tube] tolerances).")
+
+#: the glossary of report.md and of the README (``tests/test_readme.py`` checks that the README carries every entry
+#: word for word): (term, definition), the units those of the vehicle's states (m, rad, m/s, rad/s)
+GLOSSARY: tuple[tuple[str, str], ...] = (
+    ("ε-level s", "dimensionless. For one model on one split, s = max over maneuvers m, parameter vectors w and "
+     "model times τ of q = (x̂ − x)ᵀ D_add⁻¹ (x̂ − x), x the simulated vehicle (failed trajectories left out) and x̂ "
+     "the model rolled out from the same x(0) under the same actuator values and the same p. Every true state lies in "
+     "the tube E(x̂, s·D_add) around the prediction; on state i alone the error is at most √(s·ε_add,i) in that "
+     "state's unit (m, rad, m/s, rad/s). s = 1: the worst state is on the surface of the D_add ellipsoid."),
+    ("why ε train can be above ε held-out", "the training split holds every vertex of the support (each "
+     "coefficient at p' or p'' at once: the vehicles farthest from the nominal), and s is a maximum. The held-out "
+     "vectors are random draws from inside the support flown on the same maneuvers and judged in the same D_add, "
+     "so they are rarely as extreme; the validation and test maneuvers are other maneuvers, each judged in the tube "
+     "of its own inclusion (its own D_add). A held-out ε-level below the training one is therefore expected, not a "
+     "sign that something leaked."),
+    ("ε*", "the required ε-level (`tms.epsilon_star`, dimensionless): a candidate is adequate only if s ≤ ε* on "
+     "every selecting split, i.e. every true state lies in E(x̂, ε*·D_add); on state i that allows an error of "
+     "√(ε*·ε_add,i) in the state's unit."),
+    ("D_add and the tube", "D_add = diag(ε_add), one per maneuver, ε_add,i in the square of state i's unit (m², "
+     "rad², (m/s)², (rad/s)²). By default ε_add,i = max((k·d_i)², floor) with k = `tube.spread_factor`, "
+     "floor = `tube.floor` (the same number in every state's squared unit) and d_i the inclusion's largest "
+     "deviation |x_i^w(τ) − x_i^nom(τ)| from its nominal trajectory over the maneuver's vectors and times; with "
+     "`[tube] tolerances` (the admissible error per state, in its unit) ε_add,i = tolerance_i². The tube of level "
+     "s around the prediction is E(x̂(τ), s·D_add) = {x : (x − x̂(τ))ᵀ D_add⁻¹ (x − x̂(τ)) ≤ s} (eq. 7): a "
+     "12-D ellipsoid whose half-width on state i is √(s·ε_add,i). The held-out vectors are judged in the "
+     "training maneuvers' D_add."),
+    ("splits", "`train`: the training maneuvers × all of S_p (the grid or sample, the nominal and every vertex of "
+     "the support), the only data the models are fitted on; `holdout_vectors`: the same maneuvers × the nominal "
+     "and random draws from the support that are not in S_p; `validation`: maneuvers drawn from the envelope with "
+     "another seed × the nominal, the 2^n_p vertices and random draws; `test`: maneuvers drawn with a third seed × "
+     "the same vectors, never used to fit or to select. train, holdout_vectors and validation select; test reports."),
+    ("status", "`adequate`: a candidate whose ε-level is ≤ ε* on train, holdout_vectors and validation; "
+     "`inadequate`: a candidate above ε* on at least one of them (a rollout that diverged counts as above); "
+     "`baseline`: a reference model that is scored on every split but never selected (the nominal ODE: the "
+     "vehicle simulated at p0 whatever p is; secant physics: the candidates' structure without rules; ARX; MLP). "
+     "The selected model is the first adequate candidate in the order of rules, then parameters; its test "
+     "ε-level is the figure reported for it."),
+    ("verdict", "the selected model against the nominal ODE on the test maneuvers: useful when its test ε-level "
+     "is below the nominal ODE's and, on every test maneuver, its ε-level ÷ the nominal ODE's (the worst ratio is "
+     "printed) is < 1. Otherwise `NOT USEFUL`: on some test maneuver ignoring the uncertainty (simulating p0) "
+     "predicts the vehicles as well as the fuzzy model does."),
+    ("eq. 8's α-cuts", "on the test maneuver where the selected model is worst, r(p) = max over time of q for "
+     "the vector p (dimensionless, as s). The fuzzy vector p̃ has membership μ(p) = min_i μ_i(p_i); its α-cut is the "
+     "box [p'_α, p''_α], p'_α = p' + α(p0 − p'), p''_α = p'' − α(p'' − p0) (α = 0: the support; α = 1: p0 "
+     "alone). By Zadeh's extension principle the fuzzy proximity Ẽ = r(p̃) has the α-cuts Ẽ_α = [min r, max r] "
+     "over that box, found by a grid of the box (its vertices included) and a compass search."),
+    ("necessity and possibility", "the degrees of the statement \"r ≤ ε*\" read off μ_Ẽ on the α grid, "
+     "conservatively: necessity N = 1 − sup{α : max Ẽ_α > ε*} (1: every p of the support is within ε*; 0: not "
+     "even p0 is), possibility Π = sup{α : min Ẽ_α ≤ ε*} (1: at least p0 is within ε*). "
+     "Π ≥ N."),
+    ("J1 and containment of the information sets", "on each test maneuver, every few seconds, the minimum-trace "
+     "ellipsoid E_τ (eq. 5) of the inclusion's states and of the model's predictions for the same vectors, in "
+     "coordinates x_i/√ε_add,i (tube half-widths), so that J1 = Σ_i D_ii (eq. 6, v = 1) is dimensionless. The "
+     "J1 ratio model ÷ inclusion is 1 when the model's information set has the vehicle's size and < 1 when it "
+     "shrinks the spread. The containment level c = max over x ∈ E_τ of (x − x̂(τ; p0))ᵀ D_add⁻¹ (x − x̂(τ; p0)) "
+     "says E_τ ⊂ E(x̂(τ; p0), c·D_add); it is given around the model's nominal prediction and around the true "
+     "nominal trajectory. Every cloud is given 24 virtual points m ± δ_i e_i around its mean, δ_i = 1e-3 of the "
+     "tube half-width √ε_add,i, so that a flat cloud (fewer vectors than dimensions, or all starting at one "
+     "x(0)) still has a finite ellipsoid; the padded share is the fraction of clouds whose ellipsoid one of them "
+     "touched (1 for clouds of fewer than 13 vectors)."),
+    ("envelope and in_envelope", "`[envelope]` is where the identification maneuvers are drawn from: rudder "
+     "|δ_r| ≤ `rudder_deg` and stern plane |δ_s| ≤ `stern_deg` (degrees), propeller n in `rpm` (rpm), initial "
+     "depth z0 in `depth` (m) and surge speed u0 in `speed` (m/s). The exported predictor carries the range "
+     "[lo, hi] of every state and actuator value that the ok training trajectories visited (x, y, z and ψ "
+     "unbounded: the model is invariant in them); `in_envelope(x, u, margin)` is true at a time step when every "
+     "state and control lies in [lo − margin·(hi − lo), hi + margin·(hi − lo)], and `neurofuzzy predict` writes "
+     "it as a column and warns where a maneuver leaves it."),
+)
+
+
+def glossary_markdown(summary: dict | None = None) -> str:
+    """The glossary as markdown bullets; with a run's ``summary``, the tube of that run in the vehicle's units."""
+    lines = [f"- **{term}**: {text}" for term, text in GLOSSARY]
+    if summary is not None:
+        lines += ["", _units_table(summary)]
+    return "\n".join(lines) + "\n"
+
+
+def _units_table(summary: dict) -> str:
+    """Per state: its unit, the half-width √ε_add of D_add and √(ε*·ε_add) on the test maneuvers, and the
+    selected model's worst |x̂ − x| there, in the state's unit."""
+    from neurofuzzy.pipeline.figures import UNITS
+
+    eps_add = torch.tensor(summary["splits"][REPORTING]["eps_add"], dtype=torch.float64)  # (maneuver, state)
+    half = eps_add.sqrt()
+    star = (summary["epsilon_star"] * eps_add).sqrt()
+    sel = next((r for r in summary["candidates"] if r["name"] == summary["selected"]), None)
+    worst = None if sel is None else sel["scores"][REPORTING]["worst_deviation"]
+    rows = ["In this run, on the test maneuvers (ranges over the maneuvers):", "",
+            "| state | unit | √ε_add (half-width of D_add) | √(ε*·ε_add) (allowed error at ε*) | worst \\|x̂ − x\\| "
+            "of the selected model |", "|---|---|---|---|---|"]
+    for i, s in enumerate(summary["state_names"]):
+        rng = [f"{_fmt(float(v[:, i].min()))}–{_fmt(float(v[:, i].max()))}" for v in (half, star)]
+        rows.append(f"| {s} | {UNITS.get(s, '')} | {rng[0]} | {rng[1]} | "
+                    f"{'–' if worst is None else _fmt(worst[i])} |")
+    return "\n".join(rows)
+
 
 def _split_info(name: str, ms, split) -> dict:
     return {"file": f"{name}.pt", "maneuvers": list(ms.names), "kinds": sorted(set(ms.kinds)),
@@ -147,7 +244,10 @@ def report_markdown(summary: dict) -> str:
              f"ε* = {summary['epsilon_star']:g}. Selected: **{sel or 'none'}**"
              + ("" if sel is None else f", test ε-level {_fmt(summary['final']['epsilon_level'])} "
                                        f"(vertices {_fmt(summary['final']['vertices'])})") + ".", "",
-             f"Verdict: {summary['verdict']['text']}.", "", "## Selection rule", "", summary["selection_rule"], "",
+             f"Verdict: {summary['verdict']['text']}.", "",
+             "Every term (ε-level, ε*, D_add, the splits, the statuses, the verdict, α-cuts, necessity and "
+             "possibility, J1, containment, the envelope) is defined in the [Glossary](#glossary) at the end, with "
+             "this run's tube in the vehicle's units.", "", "## Selection rule", "", summary["selection_rule"], "",
              "## ε-level", "", summary["epsilon_definition"], "", "## Scale of complexity", "",
              table_markdown(summary), "",
              "The nominal ODE predicts p0's trajectory whatever p is; the secant physics is the candidates' structure "
@@ -200,7 +300,8 @@ def report_markdown(summary: dict) -> str:
               "actuators do not depend on p; under a closed-loop law each vehicle has its own actuator history, "
               "which the scoring uses row by row). A band may leave the dotted tube: "
               "the tube is a joint 12-D ellipsoid scaled by ε*, drawn here per state, and eq. 7 asks each true "
-              "trajectory to lie in the tube around the model's prediction *for its own p*, not around p0's.", ""]
+              "trajectory to lie in the tube around the model's prediction *for its own p*, not around p0's.", "",
+              "## Glossary", "", glossary_markdown(summary)]
     return "\n".join(lines)
 
 
