@@ -20,6 +20,16 @@ __all__ = ["plot_tube", "DEFAULT_PANELS"]
 #: states drawn against time: position, depth, angles
 DEFAULT_PANELS = ("x", "y", "z", "phi", "theta", "psi")
 
+#: axis label of each of the vehicle's states (NED position, Euler angles, body velocities); other names as given
+_LABELS = {"x": "x, north (m)", "y": "y, east (m)", "z": "z, depth (m, down)", "phi": "phi, roll (rad)",
+           "theta": "theta, pitch (rad)", "psi": "psi, yaw (rad)", "u": "u, surge (m/s)", "v": "v, sway (m/s)",
+           "w": "w, heave (m/s)", "p": "p, roll rate (rad/s)", "q": "q, pitch rate (rad/s)",
+           "r": "r, yaw rate (rad/s)"}
+
+
+def _label(name: str) -> str:
+    return _LABELS.get(name, name)
+
 
 def _ellipse(center, block, k=128):
     w, V = torch.linalg.eigh(block)
@@ -49,39 +59,46 @@ def plot_tube(out: str | os.PathLike, t, states, ellipsoids, *, state_names, axi
     fig, axes = plt.subplots(nrows, ncols, figsize=(5 * ncols, 3.2 * nrows), squeeze=False)
     flat = list(axes.flat)
     step = max(1, states.shape[0] // max_lines)
+    n_drawn = len(range(0, states.shape[0], step))
     for ax, name in zip(flat, panels):
         i = names.index(name)
-        ax.plot(t, states[::step, :, i].T, color="0.6", lw=0.5, alpha=0.6)
-        ax.fill_between(t, lo[:, i], hi[:, i], color="tab:blue", alpha=0.25, label="ellipsoid bounds")
+        lines = ax.plot(t, states[::step, :, i].T, color="0.6", lw=0.5, alpha=0.6)
+        lines[0].set_label(f"trajectories ({n_drawn} of {states.shape[0]} drawn)")
+        ax.fill_between(t, lo[:, i], hi[:, i], color="tab:blue", alpha=0.25,
+                        label="ellipsoid E_t's shadow: center ± √D_ii")
         if axis is not None and eps_add is not None:
             half = float(torch.as_tensor(eps_add)[i]) ** 0.5
-            ax.plot(t, axis[:, i] - half, "r--", lw=0.8, label="tube (eq. 7)")
+            ax.plot(t, axis[:, i] - half, "r--", lw=0.8, label="tube (eq. 7): x* ± √ε_add,i")
             ax.plot(t, axis[:, i] + half, "r--", lw=0.8)
         if axis is not None:
-            ax.plot(t, axis[:, i], "k", lw=1.0, label="central axis x*")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(name)
-    flat[0].legend(fontsize=7, loc="best")
+            ax.plot(t, axis[:, i], "k", lw=1.0, label="central axis x* (nominal)")
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel(_label(name))
+    if panels:
+        flat[0].legend(fontsize=7, loc="best")
     start = math.ceil(len(panels) / ncols) * ncols
     snaps = torch.linspace(0, len(t) - 1, n_snapshots).round().long().tolist()
     cmap = plt.get_cmap("viridis")
     for ax, (a, b) in zip(flat[start:], pairs):
         i, j = names.index(a), names.index(b)
-        ax.plot(states[::step, :, i].T, states[::step, :, j].T, color="0.75", lw=0.4)
+        lines = ax.plot(states[::step, :, i].T, states[::step, :, j].T, color="0.75", lw=0.4)
+        lines[0].set_label("trajectories")
         for k, s in enumerate(snaps):
             col = cmap(k / max(1, len(snaps) - 1))
             blk = ellipsoids.shape[s][[i, j]][:, [i, j]]
             e = _ellipse(ellipsoids.center[s][[i, j]], blk)
-            ax.plot(e[0], e[1], color=col, lw=1.2, label=f"t = {float(t[s]):.3g} s")
+            ax.plot(e[0], e[1], color=col, lw=1.2, label=f"t = {float(t[s]):.3g} s: E_t's projection, states (dots)")
             ax.scatter(states[:, s, i], states[:, s, j], s=2, color=col)
-        ax.set_xlabel(a)
-        ax.set_ylabel(b)
+        ax.set_xlabel(_label(a))
+        ax.set_ylabel(_label(b))
         ax.legend(fontsize=6, loc="best")
     used = start + len(pairs)
     for ax in flat[len(panels):start] + flat[used:]:
         ax.axis("off")
     if title:
-        fig.suptitle(title, fontsize=10)
+        import textwrap
+
+        fig.suptitle(textwrap.fill(title, 55 * ncols), fontsize=10)
     fig.tight_layout()
     from neurofuzzy.utils import save_png
 
