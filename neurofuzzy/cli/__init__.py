@@ -23,7 +23,7 @@ from typing import Sequence
 __all__ = ["main", "CLIError"]
 
 #: sub-command modules, in the order ``--help`` lists them
-COMMAND_MODULES = ("simulate", "infosets", "plot", "anfis", "run", "export", "predict")
+COMMAND_MODULES = ("simulate", "infosets", "plot", "anfis", "run", "export", "predict", "config")
 
 
 class CLIError(Exception):

@@ -76,9 +76,15 @@ def _check_coefficient(name: str, where: str) -> None:
 class VehicleConfig:
     """A preset (``remus100``) or a vehicle TOML ``file``, plus crisp ``overrides`` by coefficient name."""
 
-    preset: str | None = "remus100"
-    file: str | None = None
-    overrides: Mapping[str, float] = field(default_factory=dict)
+    preset: str | None = field(default="remus100", metadata={
+        "doc": "a built-in vehicle: remus100 (REMUS 100 as modelled in Fossen's handbook, reference/remus100.md); "
+               "give preset or file, not both", "unit": ""})
+    file: str | None = field(default=None, metadata={
+        "doc": "a vehicle TOML file of the same coefficients, relative to the config file that names it "
+               "(experiments/my_vehicle.toml is one)", "unit": ""})
+    overrides: Mapping[str, float] = field(default_factory=dict, metadata={
+        "key": "overrides.NAME", "doc": "crisp changes to the vehicle's coefficients by name (e.g. z_g = 0.02); "
+        "a coefficient is set here or in [fuzzy], not both", "unit": "SI, as the coefficient"})
 
     def __post_init__(self) -> None:
         if (self.preset is None) == (self.file is None):
@@ -117,10 +123,21 @@ class FuzzyEntry:
     """One fuzzy coefficient: an explicit ``triangle`` (lower, nominal, upper), or a relative ``spread``
     (down, up) about ``nominal`` (``None``: the vehicle's own value)."""
 
-    name: str
-    triangle: tuple[float, float, float] | None = None
-    nominal: float | None = None
-    spread: tuple[float, float] | None = None
+    name: str = field(metadata={
+        "key": "NAME", "type": "key", "doc": "the uncertain vehicle coefficient, a name of neurofuzzy.dynamics.COEFFICIENTS "
+        "(e.g. C_d, z_g, CL_delta_s); one entry per fuzzy parameter, each in one of the two forms below",
+        "unit": ""})
+    triangle: tuple[float, float, float] | None = field(default=None, metadata={
+        "key": "NAME = [lower, nominal, upper]", "type": "[float, float, float]",
+        "doc": "the triangular fuzzy number ⟨p', p0, p''⟩ given explicitly (p' ≤ p0 ≤ p''); α = 0 is the "
+               "support [p', p'']", "unit": "SI, as the coefficient"})
+    nominal: float | None = field(default=None, metadata={
+        "key": "NAME.nominal", "doc": "spread form: p0 (unset: the vehicle's own value of the coefficient)",
+        "unit": "SI, as the coefficient"})
+    spread: tuple[float, float] | None = field(default=None, metadata={
+        "key": "NAME.spread", "type": "float or [float, float]",
+        "doc": "spread form, NAME = { spread = s } or { spread = [down, up] }: ⟨p0 − down·|p0|, p0, p0 + "
+               "up·|p0|⟩ (one number: down = up)", "unit": "fraction of |p0|"})
 
     def __post_init__(self) -> None:
         where = f"fuzzy.{self.name}"
@@ -200,12 +217,21 @@ def _fuzzy_entries(d: Any) -> Mapping[str, FuzzyEntry]:
 class SamplingConfig:
     """Arguments of :func:`neurofuzzy.fuzzy.parameter_set`."""
 
-    method: str = "grid"
-    points: int | Mapping[str, int] = 3
-    alpha: float = 0.0
-    max_size: int = 100_000
-    seed: int = 0
-    n: int | None = None
+    method: str = field(default="grid", metadata={
+        "doc": "how S_p is drawn from the α-cut box of the fuzzy parameters: grid (the paper's, Q = Π M_i), "
+               "sobol, lhs or random (n samples and the nominal: neurofuzzy.fuzzy.SAMPLERS)", "unit": ""})
+    points: int | Mapping[str, int] = field(default=3, metadata={
+        "doc": "grid: M_i, the points per parameter over its α-cut (one integer for all, or a table by parameter "
+               "name): an odd M_i puts the nominal in the middle of evenly spaced points from end to end, an even "
+               "M_i spreads M_i points and adds the nominal (M_i + 1); 1: the nominal alone", "unit": ""})
+    alpha: float = field(default=0.0, metadata={
+        "doc": "the α-cut sampled, in [0, 1] (0: the whole support; 1: the nominal alone)", "unit": ""})
+    max_size: int = field(default=100_000, metadata={
+        "doc": "the largest Q accepted (a larger set is refused before any work)", "unit": ""})
+    seed: int = field(default=0, metadata={"doc": "seed of the sobol, lhs and random draws", "unit": ""})
+    n: int | None = field(default=None, metadata={
+        "doc": "sobol, lhs, random: the number of samples (Q = n + 1 with the nominal); unset for grid",
+        "unit": ""})
 
     def __post_init__(self) -> None:
         choice(self.method, sorted(SAMPLERS), "sampling.method")
@@ -264,8 +290,13 @@ class SamplingConfig:
 class ManeuverConfig:
     """A maneuver of :data:`neurofuzzy.dynamics.MANEUVERS` and its parameters (passed to ``make_maneuver``)."""
 
-    name: str = "turn_dive"
-    params: Mapping[str, Any] = field(default_factory=dict)
+    name: str = field(default="turn_dive", metadata={
+        "doc": "the maneuver: a name of neurofuzzy.dynamics.MANEUVERS (constant, depth_heading, turn_dive)",
+        "unit": ""})
+    params: Mapping[str, Any] = field(default_factory=dict, metadata={
+        "key": "(other keys)", "type": "numbers, strings, booleans, lists",
+        "doc": "the maneuver's own parameters, passed to neurofuzzy.dynamics.make_maneuver (see that maneuver's "
+               "docstring; unset ones keep its defaults)", "unit": "as the maneuver documents"})
 
     def __post_init__(self) -> None:
         from neurofuzzy.dynamics import MANEUVERS
@@ -317,13 +348,24 @@ class IntegrationConfig:
     are stored (``record_step``: one state every record_step seconds, t = 0, r, 2r, ..., duration; ``None``: every
     step). A dataset keeps only what later stages use: the model's sample time and the ellipsoids' times."""
 
-    duration: float = 60.0
-    step: float = 0.02
-    method: str = "rk4"
-    dtype: str = "float64"
-    strict: bool = False
-    x0: Mapping[str, float] = field(default_factory=dict)
-    record_step: float | None = None
+    duration: float = field(default=60.0, metadata={
+        "doc": "length of every trajectory, t = 0 … duration (a multiple of step); in a run, of every maneuver",
+        "unit": "s"})
+    step: float = field(default=0.02, metadata={"doc": "h, the fixed integration step", "unit": "s"})
+    method: str = field(default="rk4", metadata={
+        "doc": "the integrator: a name of neurofuzzy.dynamics.INTEGRATORS (euler, rk4, rk5, dopri5)", "unit": ""})
+    dtype: str = field(default="float64", metadata={
+        "doc": "floating-point type of the simulation: float64 or float32", "unit": ""})
+    strict: bool = field(default=False, metadata={
+        "doc": "true: stop with an error at the first failed trajectory; false: keep going and mark it in the "
+               "status (neurofuzzy simulate; a run always keeps going)", "unit": ""})
+    x0: Mapping[str, float] = field(default_factory=dict, metadata={
+        "key": "x0.STATE", "doc": "the initial state by name (x y z phi theta psi u v w p q r; the others 0) "
+        "(neurofuzzy simulate with a [maneuver]; a run draws each maneuver's depth and speed from [envelope])",
+        "unit": "m, rad, m/s, rad/s"})
+    record_step: float | None = field(default=None, metadata={
+        "doc": "keep one state every record_step seconds (a multiple of step that divides duration; unset: every "
+               "step) (neurofuzzy simulate; a run keeps one every library.store_every)", "unit": "s"})
 
     def __post_init__(self) -> None:
         from neurofuzzy.dynamics import STATE_NAMES
@@ -390,12 +432,20 @@ class IntegrationConfig:
 class SimulationConfig:
     """The whole job: ``simulate_dataset(cfg)`` runs it."""
 
-    fuzzy: Mapping[str, FuzzyEntry]
-    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
-    sampling: SamplingConfig = field(default_factory=SamplingConfig)
-    maneuver: ManeuverConfig = field(default_factory=ManeuverConfig)
-    simulation: IntegrationConfig = field(default_factory=IntegrationConfig)
-    description: str = ""
+    fuzzy: Mapping[str, FuzzyEntry] = field(metadata={
+        "doc": "the uncertain coefficients p̃, each a triangular fuzzy number (at least one)", "unit": ""})
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig, metadata={
+        "doc": "the vehicle whose coefficients the fuzzy parameters replace", "unit": ""})
+    sampling: SamplingConfig = field(default_factory=SamplingConfig, metadata={
+        "doc": "the parameter set S_p: the Q crisp vectors simulated (neurofuzzy.fuzzy.parameter_set)",
+        "unit": ""})
+    maneuver: ManeuverConfig = field(default_factory=ManeuverConfig, metadata={
+        "doc": "the one maneuver every vector of S_p flies (a simulation config only; a run config draws its "
+               "maneuvers from [envelope] and [library])", "unit": ""})
+    simulation: IntegrationConfig = field(default_factory=IntegrationConfig, metadata={
+        "doc": "the time grid, the integrator and what is stored", "unit": ""})
+    description: str = field(default="", metadata={
+        "doc": "one line saying what the job is (kept in the outputs)", "unit": ""})
 
     def __post_init__(self) -> None:
         if not isinstance(self.fuzzy, Mapping) or not all(isinstance(v, FuzzyEntry) for v in self.fuzzy.values()):

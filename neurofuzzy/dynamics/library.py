@@ -48,7 +48,7 @@ import bisect
 import hashlib
 import math
 import numbers
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
@@ -94,11 +94,16 @@ class Envelope:
     range (m/s, 0 < lo <= hi).
     """
 
-    rudder_deg: float = 15.0
-    stern_deg: float = 10.0
-    rpm: tuple[float, float] = (600.0, 1500.0)
-    depth: tuple[float, float] = (10.0, 10.0)
-    speed: tuple[float, float] = (1.3, 1.3)
+    rudder_deg: float = field(default=15.0, metadata={
+        "doc": "the largest rudder command |δ_r| a maneuver gives, in (0, 15]", "unit": "deg"})
+    stern_deg: float = field(default=10.0, metadata={
+        "doc": "the largest stern-plane command |δ_s| a maneuver gives, in (0, 15]", "unit": "deg"})
+    rpm: tuple[float, float] = field(default=(600.0, 1500.0), metadata={
+        "doc": "[lo, hi] range of the propeller command n (0 < lo ≤ hi ≤ 1525)", "unit": "rpm"})
+    depth: tuple[float, float] = field(default=(10.0, 10.0), metadata={
+        "doc": "[lo, hi] range the initial depth z0 is drawn from (z down, 0 ≤ lo ≤ hi)", "unit": "m"})
+    speed: tuple[float, float] = field(default=(1.3, 1.3), metadata={
+        "doc": "[lo, hi] range the initial surge speed u0 is drawn from (0 < lo ≤ hi)", "unit": "m/s"})
 
     def __post_init__(self) -> None:
         checks = {

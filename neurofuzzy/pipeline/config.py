@@ -3,21 +3,15 @@
 One TOML file, validated before any work (the built-in default is ``neurofuzzy/pipeline/default.toml``)::
 
     extends = "default"                # optional: start from another config (a file, or "default": the built-in)
-
-    [vehicle] [fuzzy] [sampling]       # as neurofuzzy.data.SimulationConfig: the vehicle, p̃ and the grid S_p
-    [simulation]  duration = 60.0, step = 0.02, method = "rk4", dtype = "float64"
-    [envelope]    rudder_deg = 15.0, stern_deg = 10.0, rpm = [600.0, 1500.0], depth = [10.0, 10.0], speed = [...]
-    [library]     train = { zigzag = 2, ... }, validation = { ... }, test = { ... }, seeds = [0, 1, 2]
-                  holdout_vectors = 16, vector_seed = 7, store_every = 0.1, chunk = 8
-    [tube]        spread_factor = 1.5, floor = 1e-4    |  tolerances = { x = 1.0, ... } (physical units, all 12)
-    [tms]         rules = [1, 2, 4], epsilon_star = 0.25, dt = 0.1, substeps = 1, knots = 1,
-                  premise_states = ["u", "theta"]
-                  ridge = 1e-6, max_samples = 40000, rule_init = "kmeans", baselines = ["arx", "mlp"],
-                  polish_epochs = 30, polish_lam = 10.0, proximity_points = 2, proximity_refine = 1,
-                  dtype = "float32", threads = 1
-    [report]      states = ["z", "theta", "psi", "u"], alphas = [0.0, 0.5, 1.0]
+    description = "..."
+    [vehicle] [fuzzy] [sampling] [simulation]    # as neurofuzzy.data.SimulationConfig (no [maneuver])
+    [envelope]                                   # neurofuzzy.dynamics.library.Envelope
+    [library] [tube] [tms] [report]              # LibraryConfig, TubeConfig, TMSConfig, ReportConfig below
 
 Every section is a frozen dataclass that checks itself; a bad key, type or range raises ``ValueError`` naming it.
+Each field carries its default, meaning and unit (``field(default=..., metadata={"doc": ..., "unit": ...})``): the
+dataclasses are the one source of defaults, ``default.toml`` states only the job's choices, and ``docs/config.md``
+(``neurofuzzy config --reference``) is generated from them.
 """
 
 from __future__ import annotations
@@ -56,14 +50,29 @@ def _counts(d: Any, where: str) -> dict[str, int]:
 class LibraryConfig:
     """How many maneuvers of each kind each split draws from the envelope, and with which seeds."""
 
-    train: Mapping[str, int]
-    validation: Mapping[str, int]
-    test: Mapping[str, int]
-    seeds: tuple[int, int, int] = (0, 1, 2)
-    holdout_vectors: int = 16
-    vector_seed: int = 7
-    store_every: float = 0.1
-    chunk: int = 8
+    train: Mapping[str, int] = field(metadata={
+        "doc": "training maneuvers per kind (zigzag, turning_circle, depth_heading, speed_change, multisine, prbs, "
+               "turn_dive: neurofuzzy.dynamics.library.KINDS), drawn with seeds[0]; each is flown by every vector "
+               "of S_p and the candidates are identified on them", "unit": ""})
+    validation: Mapping[str, int] = field(metadata={
+        "doc": "validation maneuvers per kind, drawn with seeds[1] and flown by the nominal, the 2^n_p vertices of "
+               "the support and the holdout_vectors draws; they take part in the selection", "unit": ""})
+    test: Mapping[str, int] = field(metadata={
+        "doc": "test maneuvers per kind, drawn with seeds[2] and flown by the same vectors as validation; they "
+               "report the selected model's figures and never select", "unit": ""})
+    seeds: tuple[int, int, int] = field(default=(0, 1, 2), metadata={
+        "doc": "seeds of the train, validation and test draws (three different integers)", "unit": ""})
+    holdout_vectors: int = field(default=16, metadata={
+        "doc": "parameter vectors drawn uniformly from the support (seed vector_seed), none in S_p: with the "
+               "nominal they fly the training maneuvers (the holdout_vectors split), and with the nominal and the "
+               "vertices the validation and test maneuvers", "unit": ""})
+    vector_seed: int = field(default=7, metadata={"doc": "seed of the holdout_vectors draws", "unit": ""})
+    store_every: float = field(default=0.1, metadata={
+        "doc": "a state is kept every store_every seconds, the actuators averaged over each interval (a multiple "
+               "of simulation.step; tms.dt must be a multiple of it)", "unit": "s"})
+    chunk: int = field(default=8, metadata={
+        "doc": "maneuvers flown in one batched simulator call (chunk × Q vehicles at once: memory against speed); "
+               "also the share of work one torchrun rank takes at a time", "unit": ""})
 
     def __post_init__(self) -> None:
         for name in ("train", "validation", "test"):
@@ -88,9 +97,16 @@ class TubeConfig:
     """D_add of eq. 7 per maneuver: the spread rule ε_add,i = max((k d_i)², floor), or ``tolerances``: the
     admissible error of every state in physical units (m, rad, m/s, rad/s), ε_add,i = tolerance_i²."""
 
-    spread_factor: float = 1.5
-    floor: float = 1e-4
-    tolerances: Mapping[str, float] | None = None
+    spread_factor: float = field(default=1.5, metadata={
+        "doc": "k of the spread rule ε_add,i = max((k·d_i)², floor), d_i the largest deviation of state i from the "
+               "nominal trajectory over the maneuver's ok trajectories and times", "unit": ""})
+    floor: float = field(default=1e-4, metadata={
+        "doc": "the least ε_add,i of the spread rule (keeps D_add invertible where a state does not spread)",
+        "unit": "state unit²"})
+    tolerances: Mapping[str, float] | None = field(default=None, metadata={
+        "doc": "instead of the spread rule: the admissible error of every one of the 12 states by name "
+               "(x y z phi theta psi u v w p q r), ε_add,i = tolerance_i² for every maneuver",
+        "unit": "m, rad, m/s, rad/s"})
 
     def __post_init__(self) -> None:
         real(self.spread_factor, "tube.spread_factor", low=0.0, low_open=True)
@@ -116,24 +132,57 @@ class TubeConfig:
 class TMSConfig:
     """The candidates (rule counts of the physics-structured fuzzy model) and how they are identified."""
 
-    rules: tuple[int, ...] = (1, 2, 4)
-    epsilon_star: float = 0.25
-    dt: float = 0.1
-    substeps: int = 1
-    knots: int = 1
-    premise_states: tuple[str, ...] = ("u", "theta")
-    ridge: float = 1e-6
-    max_samples: int = 40000
-    rule_init: str = "kmeans"
-    baselines: tuple[str, ...] = BASELINES
-    mlp_epochs: int = 60
-    polish_epochs: int = 30
-    polish_lam: float = 10.0
-    proximity_points: int = 2
-    proximity_refine: int = 1
-    dtype: str = "float32"
-    threads: int = 1
-    seed: int = 0
+    rules: tuple[int, ...] = field(default=(1, 2, 4), metadata={
+        "doc": "rule counts C of the candidates (the target model space): every one is fitted and scored, and the "
+               "complexity principle selects the smallest adequate one", "unit": ""})
+    epsilon_star: float = field(default=0.25, metadata={
+        "doc": "ε*, the required ε-level: a candidate is adequate when s = max over w, τ of "
+               "(x̂ − x)ᵀ D_add⁻¹ (x̂ − x) ≤ ε* on the train, holdout_vectors and validation splits (eq. 7)",
+        "unit": ""})
+    dt: float = field(default=0.1, metadata={
+        "doc": "Δτ, the model's sample time: one step of the fuzzy model and of the exported predictor (a multiple "
+               "of library.store_every)", "unit": "s"})
+    substeps: int = field(default=1, metadata={
+        "doc": "Runge–Kutta 4 steps of length dt / substeps in one model step", "unit": ""})
+    knots: int = field(default=1, metadata={
+        "doc": "pieces per side of each support of the piecewise-linear force secants ΔF_i (1: secants through "
+               "the support's ends, exact for forces linear in p)", "unit": ""})
+    premise_states: tuple[str, ...] = field(default=("u", "theta"), metadata={
+        "doc": "the scheduling variables z = h(x) the rules' premises read (at least one state name)",
+        "unit": ""})
+    ridge: float = field(default=1e-6, metadata={
+        "doc": "relative ridge of the consequents' least squares, λ = ridge · mean diag(AᵀA) (0: the "
+               "rank-revealing solver)", "unit": ""})
+    max_samples: int = field(default=40000, metadata={
+        "doc": "one-step samples (x(τ), u(τ), p, x(τ + Δτ)) of the training split used by the fit (a seeded "
+               "subsample when there are more)", "unit": ""})
+    rule_init: str = field(default="kmeans", metadata={
+        "doc": "how the premises' centres and widths start for C > 1: kmeans, fcm (fuzzy c-means) or "
+               "subtractive clustering of the scheduling variables", "unit": ""})
+    baselines: tuple[str, ...] = field(default=BASELINES, metadata={
+        "doc": "baselines scored beside the candidates (the nominal ODE and the secant physics always are): arx "
+               "(increments linear in x, u, p) and mlp (a tanh network of the selected candidate's size)",
+        "unit": ""})
+    mlp_epochs: int = field(default=60, metadata={"doc": "training epochs of the mlp baseline", "unit": ""})
+    polish_epochs: int = field(default=30, metadata={
+        "doc": "epochs of the eq. 7 polish (Adam on rollout windows, loss fit + polish_lam · tube excess), run "
+               "only when a candidate's training ε-level is above ε* after least squares (0: never)",
+        "unit": ""})
+    polish_lam: float = field(default=10.0, metadata={
+        "doc": "λ, the weight of the tube penalty in the polish loss", "unit": ""})
+    proximity_points: int = field(default=2, metadata={
+        "doc": "grid points per parameter searched in each α-cut box for eq. 8's inf and sup (2: the vertices; "
+               "3: also the centre and the edge and face midpoints)", "unit": ""})
+    proximity_refine: int = field(default=1, metadata={
+        "doc": "rounds of compass search after that grid (eq. 8)", "unit": ""})
+    dtype: str = field(default="float32", metadata={
+        "doc": "floating-point type of the model's rollouts, its scores and the exported predictor "
+               "(identification is in float64): float32 or float64", "unit": ""})
+    threads: int = field(default=1, metadata={
+        "doc": "torch threads for the whole run (0: leave torch's own setting)", "unit": ""})
+    seed: int = field(default=0, metadata={
+        "doc": "seed of torch for the run, of the fit's subsample and clustering, the polish windows and the mlp",
+        "unit": ""})
 
     def __post_init__(self) -> None:
         rules = tuple(integer(r, "tms.rules", low=1) for r in self.rules)
@@ -170,8 +219,12 @@ class TMSConfig:
 
 @dataclass(frozen=True)
 class ReportConfig:
-    states: tuple[str, ...] = ("z", "theta", "psi", "u")
-    alphas: tuple[float, ...] = (0.0, 0.5, 1.0)
+    """What the report's trajectory figure (``trajectories.png``) draws."""
+
+    states: tuple[str, ...] = field(default=("z", "theta", "psi", "u"), metadata={
+        "doc": "states drawn, one panel each (state names)", "unit": ""})
+    alphas: tuple[float, ...] = field(default=(0.0, 0.5, 1.0), metadata={
+        "doc": "α levels of the model's fuzzy tube drawn (each in [0, 1])", "unit": ""})
 
     def __post_init__(self) -> None:
         for s in self.states:
@@ -233,12 +286,24 @@ def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
 class RunConfig:
     """Everything a maneuver-library run needs (see the module docstring)."""
 
-    simulation: SimulationConfig
-    envelope: Envelope
-    library: LibraryConfig
-    tube: TubeConfig = field(default_factory=TubeConfig)
-    tms: TMSConfig = field(default_factory=TMSConfig)
-    report: ReportConfig = field(default_factory=ReportConfig)
+    simulation: SimulationConfig = field(metadata={
+        "doc": "the vehicle, its fuzzy coefficients, the parameter set S_p and the time grid: description, "
+               "[vehicle], [fuzzy], [sampling] and [simulation] as in a simulation config (no [maneuver]: the "
+               "maneuvers come from [envelope] and [library])", "unit": ""})
+    envelope: Envelope = field(metadata={
+        "doc": "where the identification maneuvers may go: command limits and initial-state ranges (the exported "
+               "predictor's own envelope is the range of states and actuators the training flights then visit)",
+        "unit": ""})
+    library: LibraryConfig = field(metadata={
+        "doc": "the maneuvers of each split drawn from the envelope, the held-out parameter vectors, and how the "
+               "flights are stored", "unit": ""})
+    tube: TubeConfig = field(default_factory=TubeConfig, metadata={
+        "doc": "D_add of eq. 7, per maneuver: the admissible error of each state", "unit": ""})
+    tms: TMSConfig = field(default_factory=TMSConfig, metadata={
+        "doc": "the target model space (candidates, baselines), how each is identified and judged, eq. 8",
+        "unit": ""})
+    report: ReportConfig = field(default_factory=ReportConfig, metadata={
+        "doc": "what the report's trajectory figure draws", "unit": ""})
 
     def __post_init__(self) -> None:
         step = self.simulation.simulation.step
