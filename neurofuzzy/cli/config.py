@@ -22,6 +22,7 @@ import dataclasses
 import json
 import math
 import re
+import types
 import typing
 from dataclasses import MISSING, dataclass
 from pathlib import Path
@@ -104,10 +105,8 @@ def _key(k: str) -> str:
 
 # ------------------------------------------------------------------------------------------------ the reference
 def _doc(f: dataclasses.Field) -> tuple[str, str]:
-    meta = f.metadata
-    return meta["doc"], meta["unit"]
-
-
+    """The field's (meaning, unit); a field without them is a bug the reference test names."""
+    return f.metadata["doc"], f.metadata["unit"]
 
 
 _WORDS = {float: "float", int: "integer", str: "string", bool: "boolean", Any: "value"}
@@ -117,7 +116,7 @@ def _type_words(tp: Any, plural: bool = False) -> str:
     """A type annotation in TOML words: ``tuple[int, ...]`` -> list of integers, ``Mapping[str, float]`` -> table
     of floats, ``X | None`` -> X (optional)."""
     origin, args = typing.get_origin(tp), typing.get_args(tp)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         rest = [a for a in args if a is not type(None)]
         words = " or ".join(_type_words(a, plural) for a in rest)
         return words + (" (optional)" if len(rest) < len(args) else "")
@@ -150,6 +149,15 @@ def _shown(value: Any) -> str:
     return f"`{toml_value(value)}`"
 
 
+def _plain(value: Any) -> Any:
+    """Tuples as lists, mappings as dicts: a value as TOML reads it back, for comparisons."""
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
@@ -170,10 +178,8 @@ def _rows(section: Section, builtin: Any) -> list[str]:
         key = f.metadata.get("key", f.name)
         kind = f.metadata.get("type") or _type_words(hints[f.name])
         default = _default(f)
-        run_value = "" if instance is None else getattr(instance, f.name)
-        same = instance is None or (default is not MISSING and run_value == default) or \
-            (isinstance(run_value, Mapping) and isinstance(default, Mapping) and dict(run_value) == dict(default))
-        ours = "" if same else _shown(run_value)
+        ours = "" if instance is None or _plain(getattr(instance, f.name)) == _plain(default) else \
+            _shown(getattr(instance, f.name))
         cells = [f"`{key}`", kind, _shown(default), unit or "–", text] + ([ours] if builtin is not None else [])
         rows.append("| " + " | ".join(_cell(c) for c in cells) + " |")
     return rows
@@ -183,8 +189,8 @@ def _section_markdown(section: Section, builtin: Any) -> list[str]:
     owner_cls, owner_field = section.owner
     field = {f.name: f for f in dataclasses.fields(owner_cls)}[owner_field]
     name = f"{section.cls.__module__}.{section.cls.__qualname__}"
-    out = [f"## `[{section.table}]`", "", f"{_doc(field)[0][0].upper()}{_doc(field)[0][1:]}. Keys: the fields of "
-           f"`{name}`."]
+    text = _doc(field)[0]
+    out = [f"## `[{section.table}]`", "", f"{text[0].upper()}{text[1:]}. Keys: the fields of `{name}`."]
     if section.table == "fuzzy":
         out += ["", "Each key of `[fuzzy]` is a coefficient's name and its value one fuzzy number, e.g. "
                 "`z_g = [0.016, 0.02, 0.024]` or `C_d = { spread = 0.15 }`."]
@@ -255,9 +261,10 @@ def default_toml(cfg: Any = None) -> str:
     fingerprint."""
     from neurofuzzy.pipeline.config import RunConfig
 
+    what = ("The built-in run config of `neurofuzzy run` (neurofuzzy/pipeline/default.toml over the dataclass "
+            "defaults)" if cfg is None else "A run config")
     cfg = RunConfig.from_toml() if cfg is None else cfg
-    lines = ["# The run config of `neurofuzzy run` with every key resolved (neurofuzzy/pipeline/default.toml over the",
-             f"# dataclass defaults); docs/config.md says what each key means. Fingerprint {cfg.fingerprint()}.",
+    lines = [f"# {what},", f"# every key resolved (docs/config.md says what each means). Fingerprint {cfg.fingerprint()}.",
              f"description = {toml_value(cfg.simulation.description)}", ""]
     for section in sections():
         if section.path is not None:
