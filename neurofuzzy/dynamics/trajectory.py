@@ -27,7 +27,9 @@ class Trajectory:
     ``commands`` are the commanded values as given (or as the control law returned them, before saturation);
     ``actuators`` the actual fin angles and propeller speed (after saturation and lag). ``status`` holds a code
     of :mod:`neurofuzzy.dynamics.status` per trajectory; a failed trajectory's values from ``fail_index`` on
-    repeat its last valid ones (``fail_index`` is -1 for a trajectory that is ok).
+    repeat its last valid ones (``fail_index`` is -1 for a trajectory that is ok). With ``simulate(...,
+    record_every=k)`` every field holds the kept time points t_0, t_k, ... only, and ``fail_index`` counts on
+    that subgrid (the first kept point at or after the failure).
     """
 
     t: torch.Tensor
