@@ -87,11 +87,12 @@ class _Job:
     ship: bool  # results cross ranks: send the model's payload, not the module, and no predictions
     echo: Any = None  # each result's line as soon as it is known (one process only)
 
-    def keep(self, path_name: str, build: Callable, loader: Callable = PhysicsFuzzyModel.from_payload
-             ) -> tuple[CandidateResult, Any, Any, bool]:
+    def keep(self, path_name: str, build: Callable, loader: Callable = PhysicsFuzzyModel.from_payload,
+             curve: list | None = None) -> tuple[CandidateResult, Any, Any, bool]:
         """(result, model or its payload, test predictions or None, cached) of one entry, from its checkpoint when
-        one exists (a resumed run), else built, written and logged to TensorBoard."""
-        from neurofuzzy.train import TensorBoardLogger, load_checkpoint, save_checkpoint
+        one exists (a resumed run), else built, written and logged to TensorBoard (:func:`_log_result`; ``curve``:
+        the (epoch, values) of eq. 7's polish that ``build`` filled, if it ran)."""
+        from neurofuzzy.train import load_checkpoint, save_checkpoint
 
         path = None if self.checkpoint_dir is None else self.checkpoint_dir / f"{path_name}.pt"
         fp = self.cfg.fingerprint()
@@ -106,11 +107,8 @@ class _Job:
         payload = None if model is None else model.checkpoint_payload()
         if path is not None:
             save_checkpoint(path, {"result": result.to_json(), "model": payload}, kind=RESULT_KIND, fingerprint=fp)
-        logger = TensorBoardLogger(None if self.log_dir is None else Path(self.log_dir) / path_name)
-        logger.scalars({f"epsilon/{s}": result.epsilon(s) for s in SPLITS}, 0)
-        logger.hparams({"name": result.name, "rules": result.rules or 0, "parameters": result.parameters},
-                       {f"epsilon_{s}": result.epsilon(s) for s in SPLITS})
-        logger.close()
+        if self.log_dir is not None:
+            _log_result(Path(self.log_dir), path_name, result, self.cfg, curve or [])
         _say(self.echo, _line(result, float(self.cfg.tms.epsilon_star)))
         if self.ship:
             return result, payload, None, False
@@ -119,6 +117,8 @@ class _Job:
     def candidate(self, c: int):
         tms, eps_star, splits = self.cfg.tms, float(self.cfg.tms.epsilon_star), self.splits
         dtype = getattr(torch, tms.dtype)
+
+        curve: list = []  # (epoch, values) of the polish, for TensorBoard
 
         def build(kept: list):
             model = PhysicsFuzzyModel(model_config(**self.base, n_rules=c))
@@ -133,7 +133,8 @@ class _Job:
             if scores["train"].epsilon > eps_star and tms.polish_epochs:  # eq. 7 binds: train under its penalty
                 t1 = time.perf_counter()
                 rep = polish_physics_model(model, splits["train"], epsilon_star=eps_star, epochs=tms.polish_epochs,
-                                           lam=tms.polish_lam, seed=tms.seed)
+                                           lam=tms.polish_lam, seed=tms.seed,
+                                           on_epoch=lambda epoch, values: curve.append((epoch, values)))
                 fit_s += time.perf_counter() - t1
                 message += f"; {rep.message}"
                 scores["train"] = score_model(model.rollout, splits["train"], dtype=dtype)
@@ -147,7 +148,7 @@ class _Job:
                                    scores=scores, adequate=ok, status="adequate" if ok else "inadequate",
                                    fit_s=round(fit_s, 3), eval_s=round(time.perf_counter() - t0, 3),
                                    message=message), model
-        return self.keep(f"candidate_C{c}", build)
+        return self.keep(f"candidate_C{c}", build, curve=curve)
 
     def baseline(self, item: tuple[str, int]):
         name, n_parameters = item
@@ -172,6 +173,70 @@ class _Job:
             return self.keep("baseline_secant", build)
         return self.keep(f"baseline_{name}", lambda kept: _baseline(name, self.fit_data, splits, n_parameters, tms),
                          loader=_baseline_loader)
+
+
+#: the hparams session status of each result status (TensorBoard's HParams tab colours and filters by it)
+_SESSION_STATUS = {"adequate": "STATUS_SUCCESS", "inadequate": "STATUS_FAILURE", "failed": "STATUS_FAILURE",
+                   "baseline": "STATUS_UNKNOWN"}
+SCALE_RUN = "scale_of_complexity"  # the TensorBoard run that holds every entry's ε-levels against the rule count
+
+
+def _log_result(log_dir: Path, path_name: str, result: CandidateResult, cfg: Any, curve: list) -> None:
+    """One entry's TensorBoard record, in ``log_dir/<path_name>``:
+
+    - ``epsilon/<split>`` at step = its rule count (0 for a baseline without rules), every split;
+    - ``polish/{loss, fit, excess, epsilon}`` at step = epoch when eq. 7's polish ran (window values, see
+      :func:`~neurofuzzy.tms.tube_penalty.polish_physics_model`);
+    - hparams ``name``, ``kind``, ``status`` (adequate / inadequate / baseline), ``rules``, ``parameters`` with the
+      metrics ``hparam/epsilon_<split>``, the session ending SUCCESS for an adequate candidate, FAILURE for an
+      inadequate (or failed) one and UNKNOWN for a baseline;
+
+    and in the shared run ``log_dir/scale_of_complexity`` the scale itself: ``epsilon_<split>/candidates`` at
+    step = rules, each baseline's ``epsilon_<split>/<path_name>`` and ``epsilon_<split>/epsilon_star`` at every
+    rule count of ``tms.rules`` (flat reference lines on the same chart)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    eps = {s: result.epsilon(s) for s in SPLITS}
+    step = int(result.rules or 0)
+    with SummaryWriter(str(log_dir / path_name)) as w:
+        for s, v in eps.items():
+            w.add_scalar(f"epsilon/{s}", v, step)
+        for epoch, values in curve:
+            for k, v in values.items():
+                w.add_scalar(f"polish/{k}", v, epoch)
+        hp = {"name": result.name, "kind": result.kind, "status": result.status or "unknown",
+              "rules": int(result.rules or 0), "parameters": int(result.parameters)}
+        for summary in _hparams_summaries(hp, {f"hparam/epsilon_{s}": v for s, v in eps.items()},
+                                          _SESSION_STATUS.get(result.status, "STATUS_UNKNOWN")):
+            w.file_writer.add_summary(summary)
+        for s, v in eps.items():
+            w.add_scalar(f"hparam/epsilon_{s}", v)
+    with SummaryWriter(str(log_dir / SCALE_RUN), filename_suffix=f".{path_name}") as w:
+        steps = [step] if result.kind == "candidate" else list(cfg.tms.rules)
+        for s, v in eps.items():
+            for c in steps:
+                w.add_scalar(f"epsilon_{s}/candidates" if result.kind == "candidate" else f"epsilon_{s}/{path_name}",
+                             v, c)
+                if result.kind == "candidate":
+                    w.add_scalar(f"epsilon_{s}/epsilon_star", float(cfg.tms.epsilon_star), c)
+
+
+def _hparams_summaries(hparams: dict, metrics: dict, status: str) -> tuple:
+    """The experiment, session-start and session-end summaries of TensorBoard's hparams plugin, the session ending
+    with ``status`` (torch's ``add_hparams`` always writes STATUS_SUCCESS)."""
+    from tensorboard.compat.proto.summary_pb2 import Summary, SummaryMetadata
+    from tensorboard.plugins.hparams.api_pb2 import Status
+    from tensorboard.plugins.hparams.metadata import PLUGIN_DATA_VERSION, PLUGIN_NAME, SESSION_END_INFO_TAG
+    from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData, SessionEndInfo
+    from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+    domains = {"status": sorted(set(_SESSION_STATUS) | {hparams["status"]}), "kind": ["baseline", "candidate"]}
+    exp, ssi, _ = hparams_summary(hparams, metrics, domains)
+    content = HParamsPluginData(session_end_info=SessionEndInfo(status=Status.Value(status)),
+                                version=PLUGIN_DATA_VERSION)
+    meta = SummaryMetadata(plugin_data=SummaryMetadata.PluginData(plugin_name=PLUGIN_NAME,
+                                                                  content=content.SerializeToString()))
+    return exp, ssi, Summary(value=[Summary.Value(tag=SESSION_END_INFO_TAG, metadata=meta)])
 
 
 def run_model_space(cfg: Any, train_set: Any, splits: Splits, checkpoint_dir: Path | None, log_dir: Path | None,

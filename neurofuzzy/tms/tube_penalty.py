@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import torch
 
@@ -64,10 +65,16 @@ def _windows(split, rows: torch.Tensor, n: int, horizon: int, gen: torch.Generat
 
 def polish_physics_model(model, split, *, epsilon_star: float, epochs: int = 30, lr: float = 3e-3,
                          lam: float = 10.0, horizon: int = 50, windows: int = 32, seed: int = 0,
-                         check_rows: int = 256) -> PolishReport:
+                         check_rows: int = 256,
+                         on_epoch: Callable[[int, dict[str, float]], None] | None = None) -> PolishReport:
     """Adam on every ANFIS parameter of ``model`` over rollout windows of the training ``split`` (see the module
     docstring), in place. The penalty before and after is measured on full rollouts of up to ``check_rows`` ok rows
-    (a seeded draw); the end state is kept only if it is not worse there than the start."""
+    (a seeded draw); the end state is kept only if it is not worse there than the start.
+
+    ``on_epoch(epoch, values)`` (e.g. a TensorBoard logger) is called after each epoch's step with the epoch's
+    window values before that step, ``loss`` (fit + λ · excess), ``fit`` (mean q / n_states), ``excess`` (the
+    penalty) and ``epsilon`` (max q over the windows: their ε-level), all dimensionless; it sees numbers only, so
+    the polish gives the same model with or without it."""
     t0 = time.perf_counter()
     d = split.data
     rows = torch.nonzero(split.ok).flatten()
@@ -92,11 +99,15 @@ def polish_physics_model(model, split, *, epsilon_star: float, epochs: int = 30,
         x, u, p = x.to(dtype), u.to(dtype), p.to(dtype)
         pred = model.rollout(x[:, 0], u, p)
         q = tube_level(pred, x, e)
-        loss = q.mean() / x.shape[-1] + lam * torch.relu(q / epsilon_star - 1.0).mean()
+        fit, excess = q.mean() / x.shape[-1], torch.relu(q / epsilon_star - 1.0).mean()
+        loss = fit + lam * excess
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(model.anfis.parameters(), 1.0)
         opt.step()
+        if on_epoch is not None:
+            on_epoch(epoch, {"loss": float(loss.detach()), "fit": float(fit.detach()),
+                             "excess": float(excess.detach()), "epsilon": float(q.detach().max())})
         if not math.isfinite(float(loss.detach())):
             break
     after = full_excess()
