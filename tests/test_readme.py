@@ -1,9 +1,9 @@
-import shutil
 """The README's Python snippets run as written (the pipeline one on the tests' seconds-long config instead of the
 built-in default), and the predictor snippet runs where neurofuzzy cannot be imported, as it claims."""
 
 import os
 import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -64,6 +64,7 @@ def test_pipeline_and_predictor_snippets(in_tmp, capsys):
     assert printed[0] == scope["result"].selected.name and float(printed[1]) > 0
     run = in_tmp / "out" / "python_run"
     assert (run / "predictor.ts").is_file() and (run / "predictor.pt2").is_file()
+    assert sorted(p.name for p in (in_tmp / "out").iterdir()) == ["python_run"]  # not the first command's out/run
 
     predictor = _block("predictor.ts")
     shutil.copy(ROOT / "neurofuzzy" / "export" / "safe_load.py", in_tmp)  # the recipe's torch-only .pt2 loader
@@ -89,7 +90,35 @@ def test_anfis_snippet(in_tmp, capsys):
     out = capsys.readouterr().out
     assert float(out.split("check NDEI ")[1].split()[0]) <= 0.0072  # issue 4's bound
     assert out.splitlines()[1].startswith("rule 1: if x(t-18) is A1 and")
-    loaded = torch.jit.load(str(in_tmp / "mg.ts"))
+    loaded = torch.jit.load(str(in_tmp / "out" / "anfis" / "mg.ts"))  # its own folder
+    assert sorted(p.name for p in in_tmp.iterdir()) == ["out"] and sorted(p.name for p in (in_tmp / "out").iterdir()) \
+        == ["anfis"]
     xc = scope["xc"].float()
     with torch.no_grad():
         torch.testing.assert_close(loaded(xc).reshape(-1), scope["model"](xc).reshape(-1))
+
+
+def _section(title: str) -> str:
+    text = (ROOT / "README.md").read_text()
+    start = text.index(f"\n## {title}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start:end if end > 0 else None]
+
+
+def test_glossary_is_the_reports_word_for_word():
+    """README's glossary carries every entry of the one written into report.md (neurofuzzy.pipeline.report)."""
+    from neurofuzzy.pipeline.report import GLOSSARY, glossary_markdown
+
+    section = _section("Glossary")
+    for line in glossary_markdown().splitlines():
+        assert line in section, f"README's Glossary lacks or differs from: {line[:80]}..."
+    terms = {"ε-level", "ε*", "D_add", "splits", "status", "verdict", "α-cuts", "necessity", "J1", "in_envelope"}
+    assert all(any(t in term for term, _ in GLOSSARY) for t in terms)
+    assert "NOT USEFUL" in section and "holdout_vectors" in section
+
+
+def test_every_snippet_says_what_it_prints_and_how_long_it_takes():
+    text = (ROOT / "README.md").read_text()
+    for marker in ("make_maneuver", "run_pipeline", "mackey_glass_pairs", "predictor.ts"):
+        after = text[text.index(_block(marker)) + len(_block(marker)):][:900]
+        assert re.search(r"prints", after) and re.search(r"takes about \d", after), marker
