@@ -9,7 +9,7 @@ from neurofuzzy.utils.registry import Registry, UnknownNameError
 #: every registry of the package: (module, attribute, a registered name)
 REGISTRIES = [
     ("neurofuzzy.dynamics.integrators", "INTEGRATORS", "rk4"),
-    ("neurofuzzy.dynamics.maneuvers", "MANEUVERS", "zigzag"),
+    ("neurofuzzy.dynamics.maneuvers", "MANEUVERS", "turn_dive"),
     ("neurofuzzy.dynamics.library", "KINDS", "prbs"),
     ("neurofuzzy.fuzzy.samplers", "SAMPLERS", "grid"),
     ("neurofuzzy.infosets.methods", "ELLIPSOID_METHODS", "mvee"),

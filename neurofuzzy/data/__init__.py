@@ -21,23 +21,6 @@ from neurofuzzy.data.simulate import (assemble_dataset, build_fuzzy, build_param
                                       simulate_dataset, simulate_rows)
 
 __all__ = [
-    "SimulationConfig",
-    "VehicleConfig",
-    "FuzzyEntry",
-    "SamplingConfig",
-    "ManeuverConfig",
-    "IntegrationConfig",
-    "IntervalDataset",
-    "simulate_dataset",
-    "load_dataset",
-    "save_dataset",
-    "build_vehicle",
-    "build_fuzzy",
-    "build_parameter_set",
-    "simulate_rows",
-    "assemble_dataset",
-    "DATASET_FORMAT_VERSION",
-    "FORMAT_TAG",
-    "VEHICLE_PRESETS",
-    "DTYPES",
+    "SimulationConfig", "VehicleConfig", "FuzzyEntry", "SamplingConfig", "ManeuverConfig", "IntegrationConfig", "IntervalDataset",
+    "simulate_dataset", "load_dataset", "save_dataset",
 ]

@@ -27,12 +27,8 @@ from neurofuzzy.dynamics.trajectory import CONTROL_NAMES, STATE_NAMES, Trajector
 from neurofuzzy.dynamics.vehicle import Vehicle, load_vehicle, remus100
 
 __all__ = [
-    "STATE_NAMES", "CONTROL_NAMES",
-    "Vehicle", "COEFFICIENTS", "PRIMARY", "DERIVED", "Coefficient", "remus100", "load_vehicle",
-    "simulate", "Trajectory", "SimulationError", "Terms", "DEFAULT_PITCH_LIMIT",
-    "STATUS_OK", "STATUS_NONFINITE", "STATUS_PITCH_SINGULAR", "STATUS_NAMES",
-    "ControlSchedule", "DepthHeadingAutopilot",
-    "MANEUVERS", "make_maneuver", "register_maneuver",
-    "Envelope", "ManeuverBatch", "ManeuverKind", "KINDS", "draw_maneuvers", "register_maneuver_kind",
-    "INTEGRATORS", "register_integrator", "get_integrator", "ButcherTableau", "FixedStep", "Adaptive",
+    "STATE_NAMES", "CONTROL_NAMES", "Vehicle", "remus100", "load_vehicle", "COEFFICIENTS", "Coefficient",
+    "simulate", "Trajectory", "SimulationError", "Terms", "STATUS_NAMES", "ControlSchedule", "DepthHeadingAutopilot",
+    "MANEUVERS", "make_maneuver", "register_maneuver", "Envelope", "ManeuverBatch", "ManeuverKind", "KINDS",
+    "draw_maneuvers", "register_maneuver_kind", "INTEGRATORS", "register_integrator", "ButcherTableau", "FixedStep", "Adaptive",
 ]

@@ -23,6 +23,8 @@ from typing import Callable, Union
 
 import torch
 
+from neurofuzzy.utils.registry import Registry
+
 __all__ = ["ButcherTableau", "FixedStep", "Adaptive", "Integrator", "INTEGRATORS", "register_integrator",
            "get_integrator"]
 
@@ -176,26 +178,21 @@ DOPRI5 = ButcherTableau(
     order=5,
 )
 
-INTEGRATORS: dict[str, Integrator] = {}
+INTEGRATORS = Registry("integration method", check=lambda v: isinstance(v, (FixedStep, Adaptive)),
+                       expected="a FixedStep or Adaptive")
 
 
 def register_integrator(name: str, integrator: Integrator, *, overwrite: bool = False) -> Integrator:
-    """Add ``integrator`` (a :class:`FixedStep` or :class:`Adaptive`) under ``name``."""
-    if not isinstance(integrator, (FixedStep, Adaptive)):
-        raise TypeError(f"integrator must be FixedStep or Adaptive, got {type(integrator).__name__}")
-    if name in INTEGRATORS and not overwrite:
-        raise ValueError(f"integrator {name!r} is already registered (pass overwrite=True to replace it)")
-    INTEGRATORS[name] = integrator
-    return integrator
+    """Add ``integrator`` (a :class:`FixedStep` or :class:`Adaptive`) under ``name`` (a taken name raises unless
+    ``overwrite``)."""
+    return INTEGRATORS.register(name, integrator, overwrite=overwrite)
 
 
 def get_integrator(method: str | Integrator) -> Integrator:
     """The integrator registered as ``method`` (or ``method`` itself if it is one)."""
     if isinstance(method, (FixedStep, Adaptive)):
         return method
-    if method not in INTEGRATORS:
-        raise ValueError(f"unknown integration method {method!r}; valid methods are {sorted(INTEGRATORS)}")
-    return INTEGRATORS[method]
+    return INTEGRATORS.get(method)
 
 
 register_integrator("euler", FixedStep("euler", EULER))

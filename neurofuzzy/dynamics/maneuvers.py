@@ -30,30 +30,25 @@ from typing import Callable
 
 import torch
 
+from neurofuzzy.utils.registry import Registry
+
 from neurofuzzy.dynamics.controls import ControlSchedule, DepthHeadingAutopilot
 
 __all__ = ["MANEUVERS", "make_maneuver", "register_maneuver"]
 
-MANEUVERS: dict[str, Callable] = {}
+MANEUVERS = Registry("maneuver", check=callable, expected="a callable factory(t, **params)")
 _EPS = 1e-9  # s
 
 
 def register_maneuver(name: str, factory: Callable, *, overwrite: bool = False) -> Callable:
     """Register ``factory(t, **params) -> controls`` under ``name``."""
-    if not callable(factory):
-        raise TypeError(f"maneuver factory must be callable, got {type(factory).__name__}")
-    if name in MANEUVERS and not overwrite:
-        raise ValueError(f"maneuver {name!r} is already registered (pass overwrite=True to replace it)")
-    MANEUVERS[name] = factory
-    return factory
+    return MANEUVERS.register(name, factory, overwrite=overwrite)
 
 
 def make_maneuver(name: str, t, **params):
     """Controls of the maneuver ``name`` on the time grid ``t``; unknown names or parameters raise
     ValueError."""
-    if name not in MANEUVERS:
-        raise ValueError(f"unknown maneuver {name!r}; valid maneuvers are {sorted(MANEUVERS)}")
-    factory = MANEUVERS[name]
+    factory = MANEUVERS.get(name)
     sig = inspect.signature(factory)
     if not any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
         valid = [p for p in sig.parameters if p != "t"]

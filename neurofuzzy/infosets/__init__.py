@@ -22,8 +22,7 @@ from neurofuzzy.infosets.reference import min_trace_cvxpy, mvee_cvxpy
 from neurofuzzy.infosets.tube import FuzzyTube, Tube, fuzzy_tube
 
 __all__ = [
-    "mvee", "min_trace_ellipsoid", "mvee_cvxpy", "min_trace_cvxpy", "Ellipsoids", "mahalanobis",
-    "containment_scale", "j1", "default_v", "padding_delta", "Tube", "FuzzyTube", "fuzzy_tube",
-    "ELLIPSOID_METHODS", "register_ellipsoid_method", "get_ellipsoid_method", "InformationSets",
-    "compute_infosets", "compute_infosets_from_arrays", "save_infosets", "load_infosets", "default_infosets_path",
+    "mvee", "min_trace_ellipsoid", "mvee_cvxpy", "min_trace_cvxpy", "Ellipsoids", "mahalanobis", "containment_scale",
+    "j1", "Tube", "FuzzyTube", "fuzzy_tube", "ELLIPSOID_METHODS", "register_ellipsoid_method", "InformationSets",
+    "compute_infosets", "save_infosets", "load_infosets",
 ]

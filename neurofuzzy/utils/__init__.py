@@ -11,6 +11,4 @@ from neurofuzzy.utils.resources import (ResourceError, SimulationSize, available
                                         estimate_simulation_bytes)
 
 __all__ = ["Progress", "atomic_write_bytes", "atomic_torch_save", "read_toml", "write_toml", "save_png",
-           "load_torch_file", "file_digest", "IntegrityError", "RunFolderLock", "FolderLockedError",
-           "check_output_file", "check_output_folder", "OutputPathError", "SimulationSize", "check_simulation_memory",
-           "ResourceError"]
+           "load_torch_file", "file_digest", "IntegrityError", "RunFolderLock"]

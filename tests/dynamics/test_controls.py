@@ -14,7 +14,7 @@ F64 = torch.float64
 def test_registry_and_errors():
     assert {"constant", "turn_dive", "depth_heading"} <= set(MANEUVERS)
     t = torch.linspace(0, 1, 11, dtype=F64)
-    with pytest.raises(ValueError, match=r"unknown maneuver 'zigzag'; valid maneuvers are \['constant', "):
+    with pytest.raises(ValueError, match=r"^unknown maneuver 'zigzag'; valid: constant, depth_heading, turn_dive$"):
         make_maneuver("zigzag", t)
     with pytest.raises(ValueError, match=r"maneuver 'constant' has no parameter\(s\) \['rpm'\]"):
         make_maneuver("constant", t, rpm=3)

@@ -43,7 +43,7 @@ def test_dopri5_meets_its_tolerance_at_requested_times():
 
 
 def test_registry_errors():
-    with pytest.raises(ValueError, match=r"unknown integration method 'rk9'; valid methods are \['dopri5', "):
+    with pytest.raises(ValueError, match=r"^unknown integration method 'rk9'; valid: dopri5, euler, rk4, rk5$"):
         get_integrator("rk9")
     with pytest.raises(ValueError, match="already registered"):
         register_integrator("rk4", INTEGRATORS["rk4"])

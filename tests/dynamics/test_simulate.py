@@ -160,7 +160,7 @@ def test_bad_input(x0, controls, t, match):
 def test_bad_options():
     t = _grid(1.0, 0.1)
     c = torch.zeros(t.numel(), 3, dtype=F64)
-    with pytest.raises(ValueError, match=r"unknown integration method 'rk3'; valid methods are"):
+    with pytest.raises(ValueError, match=r"^unknown integration method 'rk3'; valid: dopri5, euler, rk4, rk5$"):
         simulate(remus100(), _x0(), c, t, method="rk3")
     with pytest.raises(ValueError, match=r"batch sizes disagree: \{'vehicle': 2, 'x0': 3\}"):
         simulate(remus100(C_d=torch.tensor([0.4, 0.5])), _x0(3), c, t)

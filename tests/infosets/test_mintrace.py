@@ -54,7 +54,7 @@ def test_registry_methods_contain_points(name):
 
 
 def test_unknown_method():
-    with pytest.raises(ValueError, match="unknown ellipsoid method 'x'; valid: \\['mintrace', 'mvee'\\]"):
+    with pytest.raises(ValueError, match=r"^unknown ellipsoid method 'x'; valid: mintrace, mvee$"):
         get_ellipsoid_method("x")
 
 
