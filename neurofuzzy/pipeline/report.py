@@ -95,7 +95,8 @@ GLOSSARY: tuple[tuple[str, str], ...] = (
     ("verdict", "the selected model against the nominal ODE on the test maneuvers: useful when its test ε-level "
      "is below the nominal ODE's and, on every test maneuver, its ε-level ÷ the nominal ODE's (the worst ratio is "
      "printed) is < 1. Otherwise `NOT USEFUL`: on some test maneuver ignoring the uncertainty (simulating p0) "
-     "predicts the vehicles as well as the fuzzy model does."),
+     "predicts the vehicles as well as the fuzzy model does. With no adequate candidate there is no verdict "
+     "(\"no candidate is adequate\") and nothing is exported."),
     ("eq. 8's α-cuts", "on the test maneuver where the selected model is worst, r(p) = max over time of q for "
      "the vector p (dimensionless, as s). The fuzzy vector p̃ has membership μ(p) = min_i μ_i(p_i); its α-cut is the "
      "box [p'_α, p''_α], p'_α = p' + α(p0 − p'), p''_α = p'' − α(p'' − p0) (α = 0: the support; α = 1: p0 "
