@@ -34,6 +34,7 @@ Shape:
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -92,6 +93,27 @@ class TrainResult:
         if self.check_rmse:
             out["check_rmse"] = self.check_rmse[self.best_epoch]
         return out
+
+
+#: samples × rules below which one torch thread is used (measured on the 2-core development machine: one thread
+#: was 3-13x faster for 200-1000 samples and any rule count, two threads at best 1.3x faster at 2000 samples × 8
+#: rules on an idle machine and many times slower with a busy core)
+TRAIN_THREAD_CROSSOVER = 10 ** 6
+
+
+def _threads_by_work(fn):
+    """Run a training entry point with intra-op threads chosen by its work (:mod:`neurofuzzy.utils.threads`);
+    ``threads=`` fixes the count for the call; the caller's setting is restored afterwards."""
+
+    @functools.wraps(fn)
+    def run(model, x, y, *args, threads: Optional[int] = None, **kwargs):
+        from neurofuzzy.utils.threads import intra_op_threads
+
+        work = int(x.shape[0]) * int(getattr(model, "n_rules", 1))
+        with intra_op_threads(work, threads, crossover=TRAIN_THREAD_CROSSOVER):
+            return fn(model, x, y, *args, **kwargs)
+
+    return run
 
 
 def _as_targets(model, x: Tensor, y: Tensor, name: str) -> Tensor:
@@ -167,6 +189,7 @@ def _log(writer, tag: str, result: TrainResult, epoch: int) -> None:
         writer.add_scalar(f"{tag}/step_size", result.step_sizes[-1], epoch)
 
 
+@_threads_by_work
 def train_hybrid(model, x: Tensor, y: Tensor, *, x_check: Optional[Tensor] = None, y_check: Optional[Tensor] = None,
                  epochs: int = 100, step_size: float = 0.01, adapt_step: bool = True, increase: float = 1.1,
                  decrease: float = 0.9, premise_optimizer: str = "matlab", lr: float = 0.01, ridge: float = 0.0,
@@ -217,6 +240,7 @@ def train_hybrid(model, x: Tensor, y: Tensor, *, x_check: Optional[Tensor] = Non
     return _finish(result, monitor, t0)
 
 
+@_threads_by_work
 def train_gradient(model, x: Tensor, y: Tensor, *, x_check: Optional[Tensor] = None,
                    y_check: Optional[Tensor] = None, epochs: int = 100, lr: float = 0.01,
                    batch_size: Optional[int] = None, weight_decay: float = 0.0, lse_init: bool = False,
@@ -278,6 +302,7 @@ def _projected_consequents(phi: Tensor, y: Tensor, ridge: float):
     return theta, lam
 
 
+@_threads_by_work
 def train_varpro(model, x: Tensor, y: Tensor, *, x_check: Optional[Tensor] = None, y_check: Optional[Tensor] = None,
                  epochs: int = 50, iters_per_epoch: int = 20, ridge: float = 0.0, history_size: int = 50,
                  rel_tol: float = 1e-4, window: int = 5, patience: Optional[int] = None, min_delta: float = 0.0,

@@ -109,8 +109,8 @@ def test_two_ranks_give_the_single_process_run(tmp_path, reference_run):
     assert _results(out) == _results(reference_run)
 
 
-def test_dead_rank_stops_the_run_and_resume_completes_it(tmp_path, reference_run):
-    out = tmp_path / "run"
+def _killed_mid_tms(out: Path) -> None:
+    """A two-rank launch whose rank 1 dies after its candidate: stopped, named, the finished work on disk."""
     env = _env(NF_TEST_DIE_RANK="1", NF_TEST_DIE_WHEN="candidate_C2.pt")  # rank 1 dies after its candidate
     proc, seconds = torchrun(JOB, CONFIG, out, env=env)
     assert proc.returncode != 0 and seconds < LIMIT_S
@@ -121,21 +121,25 @@ def test_dead_rank_stops_the_run_and_resume_completes_it(tmp_path, reference_run
     assert (out / "checkpoints/candidate_C2.pt").exists()  # ... and the finished candidate
     assert not (out / "summary.json").exists()
 
-    proc, _ = torchrun(JOB, CONFIG, out, "--resume", done=out / "summary.json")
-    assert proc.returncode == 0, proc.stderr[-3000:]
+
+def test_dead_rank_stops_the_run_and_one_process_resumes_it(tmp_path, reference_run):
+    """Checkpoints do not depend on the rank count: a two-rank launch that died is finished by a plain process."""
+    out = tmp_path / "run"
+    _killed_mid_tms(out)
+    proc = single(JOB, CONFIG, out, "--resume")
     assert "[simulate] (resumed)" in proc.stdout
     _same_splits(reference_run, out)
     assert _results(out) == _results(reference_run)
 
 
-def test_two_rank_run_resumes_in_one_process(tmp_path, reference_run):
-    """Checkpoints do not depend on the rank count: a two-rank launch that died is finished by a plain process."""
+@pytest.mark.slow
+def test_dead_rank_stops_the_run_and_two_ranks_resume_it(tmp_path, reference_run):
     out = tmp_path / "run"
-    env = _env(NF_TEST_DIE_RANK="1", NF_TEST_DIE_WHEN="candidate_C2.pt")
-    proc, _ = torchrun(JOB, CONFIG, out, env=env)
-    assert proc.returncode != 0 and (out / "checkpoints/candidate_C2.pt").exists()
-    proc = single(JOB, CONFIG, out, "--resume")
+    _killed_mid_tms(out)
+    proc, _ = torchrun(JOB, CONFIG, out, "--resume", done=out / "summary.json")
+    assert proc.returncode == 0, proc.stderr[-3000:]
     assert "[simulate] (resumed)" in proc.stdout
+    _same_splits(reference_run, out)
     assert _results(out) == _results(reference_run)
 
 

@@ -20,7 +20,7 @@ import pytest
 import torch
 
 from neurofuzzy.cli import main
-from neurofuzzy.pipeline import RunConfig, run_pipeline
+from neurofuzzy.pipeline import RunConfig
 from neurofuzzy.tms.model_space import RESULT_KIND
 from neurofuzzy.train import load_checkpoint, save_checkpoint
 
@@ -30,11 +30,9 @@ TIMES = ("fit_s", "eval_s")
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(tiny_run):
     torch.set_num_threads(1)
-    out = tmp_path_factory.mktemp("ref") / "run"
-    run_pipeline(RunConfig.from_toml(TINY), out, progress=False, echo=None)
-    return out
+    return tiny_run[1]  # every case copies it
 
 
 def claims(out: Path) -> dict:
@@ -189,9 +187,9 @@ def _one_race(tmp_path: Path, i: int) -> None:
 
 
 def test_two_runs_racing_on_one_folder(tmp_path):
-    """Started together: one holds the folder, the other exits 2 at once with one line naming the holder."""
-    for i in range(3):
-        _one_race(tmp_path, i)
+    """Started together: one holds the folder, the other exits 2 at once with one line naming the holder (one round
+    here; 20 in the slow test below)."""
+    _one_race(tmp_path, 0)
 
 
 @pytest.mark.slow

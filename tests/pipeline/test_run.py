@@ -38,11 +38,12 @@ RPM_OUTSIDE, RUDDER_OUTSIDE = 1525.0, 0.3  # rpm (the envelope stops at 1500), r
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory):
+def tiny(tiny_run, tmp_path_factory):
+    """The session's tiny run, copied (the resume test rewrites its record and lock)."""
     torch.set_num_threads(1)
-    cfg = RunConfig.from_toml(TINY)
+    cfg, shared, result = tiny_run
     out = tmp_path_factory.mktemp("control") / "run"
-    result = run_pipeline(cfg, out, progress=False, echo=None)
+    shutil.copytree(shared, out)
     summary = json.loads((out / RUN_FILES["summary"]).read_text())
     return cfg, out, result, summary
 
