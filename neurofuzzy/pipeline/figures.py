@@ -22,7 +22,7 @@ _MEANING = {"x": "north", "y": "east", "z": "depth", "phi": "roll", "theta": "pi
 
 def complexity_figure(summary: dict, path: Path) -> Path:
     """ε-level of every candidate on every split against its rule count (log scale), ε*, each baseline's test
-    ε-level as a dotted line named at its end, inadequate candidates crossed and the selected one ringed."""
+    ε-level as a horizontal line of its own style, inadequate candidates crossed and the selected one ringed."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -55,11 +55,12 @@ def complexity_figure(summary: dict, path: Path) -> Path:
                 label=f"selected: {sel['name']}, the first adequate candidate")
     base = [r for r in summary["candidates"] if r["kind"] == "baseline"
             and r["scores"].get(REPORTING, {}).get("epsilon") is not None]
-    x_text = min(rules) if rules else 1
+    styles = [(":", "0.3"), ("-.", "tab:brown"), ((0, (5, 2)), "tab:purple"), ((0, (1, 3)), "tab:olive"),
+              ((0, (3, 1, 1, 1)), "tab:pink"), ((0, (8, 3)), "tab:cyan")]
     for k, r in enumerate(base):
-        e = r["scores"][REPORTING]["epsilon"]
-        ax.axhline(e, ls=":", lw=1, color="grey", label="baselines on test (each named at its line)" if k == 0 else None)
-        ax.text(x_text, e, f"  {r['name']}", fontsize=7, va="bottom", ha="left", color="dimgrey")
+        ls, colour = styles[k % len(styles)]
+        ax.axhline(r["scores"][REPORTING]["epsilon"], ls=ls, lw=1.2, color=colour,
+                   label=f"baseline {r['name']} on test")
     ax.axhline(summary["epsilon_star"], color="red", lw=1.2, label=f"ε* = {summary['epsilon_star']:g} (required)")
     ax.set_yscale("log")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))

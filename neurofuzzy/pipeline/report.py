@@ -293,6 +293,9 @@ def report_markdown(summary: dict) -> str:
                   "vectors span a flat cloud in 12-D; points at 1e-3 of a tube half-width around its centre keep "
                   "the ellipsoid finite, and a ratio test with a known answer shows they do not bias J1)."]
     lines += ["", "![ε-level against complexity](tms_complexity.png)", "",
+              "In the complexity figure each split is one line over the candidates' rule counts (log scale), each "
+              "baseline's test ε-level a horizontal line, ε* the red line; a ✕ marks an inadequate candidate, a "
+              "ring the selected one.", "",
               "![A test maneuver: the inclusion and the model](fuzzy_trajectories.png)", "",
               "In the trajectory figure the grey lines are the simulated vehicle at the nominal, the vertices and the "
               "random draws of p (the inclusion); the shaded bands are the selected model's α-level tube (its "
