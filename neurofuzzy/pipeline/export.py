@@ -7,8 +7,10 @@ them by construction (they enter only through the kinematics), so a vehicle else
 outside what it knows.
 
 Before anything is written, the selected model is rebuilt from the weights in its checkpoint
-(``checkpoints/candidate_C<rules>.pt``) and rolled out again on every split: its ε-levels must equal the ones the
-run reports (to 1e-6 relative), else the run stops. What is exported is that rebuilt model.
+(``checkpoints/candidate_C<rules>.pt``) and rolled out again on the test split: its ε-level there (the figure the
+run reports for it) must equal the reported one (to 1e-6 relative), else the run stops. What is exported is that
+rebuilt model. (The other splits' figures decided the selection; ``experiments/check_run.py`` recomputes all of them
+from the files. Re-scoring every split here would add about 20 s to the default run.)
 """
 
 from __future__ import annotations
@@ -52,14 +54,14 @@ def training_envelope(split) -> dict[str, list[float]]:
 
 
 def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> Any:
-    """The selected model rebuilt from its checkpoint's weights, its ε-level on every split recomputed and equal to
-    the reported one (else ValueError naming the checkpoint)."""
+    """The selected model rebuilt from its checkpoint's weights, its reported (test) ε-level recomputed and equal to
+    the one in its result (else ValueError naming the checkpoint)."""
     import torch
 
     from neurofuzzy.tms.model_space import RESULT_KIND
     from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
     from neurofuzzy.tms.scores import score_model
-    from neurofuzzy.tms.selection import SPLITS
+    from neurofuzzy.tms.selection import REPORTING
     from neurofuzzy.train import load_checkpoint
 
     sel, cfg = space.selected, ctx.config
@@ -67,7 +69,7 @@ def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
     ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=cfg.fingerprint())
     model = PhysicsFuzzyModel.from_payload(ck["model"]).eval()
     dtype = getattr(torch, cfg.tms.dtype)
-    for split in SPLITS:
+    for split in (REPORTING,):
         got, want = score_model(model.rollout, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
         if not math.isclose(got, want, rel_tol=1e-6, abs_tol=1e-300):
             raise ValueError(f"{path}: {sel.name} rebuilt from these weights has {split} ε-level {got:.7g}, but the "

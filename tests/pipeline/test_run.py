@@ -361,3 +361,24 @@ def test_a_single_maneuver_config_is_refused_with_the_way_forward(tmp_path, body
     write_toml(body, tmp_path / "old.toml")
     with pytest.raises(ValueError, match=message):
         RunConfig.from_toml(tmp_path / "old.toml")
+
+
+def test_reexport_reproduces_every_metadata_key(tiny, tmp_path, capsys):
+    """`neurofuzzy export RUN/selected.pt` writes predictor.ts and predictor.pt2 whose metadata equal the run's
+    own files key by key (vehicle and controls included), and the same rollout."""
+    from neurofuzzy.export import load_predictor
+
+    _, out, _, _ = tiny
+    assert cli_main(["export", str(out / "selected.pt"), "--out", str(tmp_path / "again")]) == 0
+    capsys.readouterr()
+    for name in ("predictor.ts", "predictor.pt2"):
+        first, meta = load_predictor(out / name)
+        again, meta2 = load_predictor(tmp_path / "again" / name)
+        assert meta2 == meta and {"vehicle", "controls", "envelope", "fuzzy"} <= set(meta), name
+    m, m2 = torch.jit.load(str(out / "predictor.ts")), torch.jit.load(str(tmp_path / "again" / "predictor.ts"))
+    x0 = torch.zeros(2, 12, dtype=torch.float64)
+    x0[:, 2], x0[:, 6] = 10.0, 1.3
+    u = torch.zeros(2, 20, 3, dtype=torch.float64)
+    u[..., 2] = 1000.0
+    p = m.fuzzy_nominal.expand(2, m.p_dim).clone()
+    assert torch.equal(m.rollout(x0, u, p), m2.rollout(x0, u, p))
