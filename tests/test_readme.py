@@ -53,9 +53,13 @@ def test_quick_start_snippet(capsys):
     assert float(q.max()) <= 1 + 1e-6
 
 
-def test_pipeline_and_predictor_snippets(in_tmp, capsys):
+def test_pipeline_and_predictor_snippets(in_tmp, capsys, tiny_run):
     code = _block("run_pipeline")
-    assert "RunConfig.from_toml()" in code
+    assert "RunConfig.from_toml()" in code and "resume=True" in code
+    # the session's tiny run (the same config) stands for an interrupted run of the snippet: the snippet resumes it
+    # (every stage loads from the files), which is what `resume=True` promises; the pipeline itself runs in the
+    # fixture
+    shutil.copytree(tiny_run[1], in_tmp / "out" / "python_run")
     scope: dict = {}
     exec(compile(code.replace("RunConfig.from_toml()", f"RunConfig.from_toml({str(TINY)!r})"),
                  "README pipeline", "exec"), scope)
