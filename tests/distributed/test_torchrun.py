@@ -25,7 +25,7 @@ import torch
 from neurofuzzy.data.maneuver_set import load_maneuver_set
 
 ROOT = Path(__file__).resolve().parents[2]
-CONFIG = ROOT / "tests/distributed/tiny.toml"
+CONFIG = ROOT / "tests/pipeline/tiny_control.toml"  # chunk = 1: its maneuvers and candidates spread over 2 ranks
 JOB = ROOT / "tests/distributed/job.py"
 LIMIT_S = 150  # a launch that takes longer than this is hanging (each needs ~5-15 s here)
 
@@ -94,10 +94,10 @@ def _same_splits(a: Path, b: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def reference_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("one") / "run"
-    single(JOB, CONFIG, out)
-    return out
+def reference_run(tiny_run):
+    """The one-process run of CONFIG (the session's shared tiny run, made by the same run_pipeline call job.py
+    makes); read only."""
+    return tiny_run[1]
 
 
 def test_two_ranks_give_the_single_process_run(tmp_path, reference_run):
