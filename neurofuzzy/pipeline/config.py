@@ -346,8 +346,9 @@ class RunConfig:
         try:
             data, base_dir = _read_with_extends(path, ())
             return cls.from_dict(data, base_dir=base_dir)
-        except ValueError as exc:
-            raise ConfigError(f"{path}: {exc}") from None
+        except ValueError as exc:  # name the file once (read_toml's own errors already start with it)
+            text = str(exc)
+            raise ConfigError(text if text.startswith(f"{path}:") else f"{path}: {text}") from None
 
     def to_dict(self) -> dict:
         sim = self.simulation.to_dict()

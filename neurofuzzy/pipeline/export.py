@@ -142,7 +142,16 @@ def predictor_from_checkpoint(path: str | os.PathLike) -> tuple[Any, int]:
     model step)."""
     from neurofuzzy.train import load_checkpoint
 
+    import zipfile
+
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file (give a run's selected.pt)")
+    try:
+        is_zip = zipfile.is_zipfile(path)
+    except (zipfile.BadZipFile, OSError):
+        is_zip = False
+    if not is_zip:  # a CSV, a TOML, a .ts...: say what was expected, not how to repair a checkpoint
+        raise ValueError(f"{path}: not a run's selected.pt (not a neurofuzzy checkpoint file); give the run folder "
+                         f"or the selected.pt that `neurofuzzy run` wrote beside predictor.ts")
     return predictor_from_selected(load_checkpoint(path, kind=SELECTED_KIND)), 0

@@ -59,3 +59,21 @@ def test_bad_configs_name_the_key(tmp_path, capsys, edit, key):
 def test_missing_config_file_is_one_line(tmp_path, capsys):
     assert main(["run", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o")]) == 2
     assert "no such config file" in capsys.readouterr().err
+
+
+def test_a_toml_syntax_error_names_the_file_once(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[tms\nrules = [1]\n")
+    assert main(["run", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].count(str(bad)) == 1 and "not valid TOML" in err[0], err
+
+
+def test_export_of_a_file_that_is_not_a_checkpoint_says_what_it_wants(tmp_path, capsys):
+    csv = tmp_path / "train.csv"
+    csv.write_text("a,b\n1,2\n")
+    assert main(["export", str(csv), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a run's selected.pt" in err[0] and "delete" not in err[0] \
+        and "move this one file away" not in err[0], err
+    assert csv.read_text() == "a,b\n1,2\n" and not (tmp_path / "o" / "predictor.ts").exists()
