@@ -8,7 +8,6 @@ this machine: timings are noisy, so repeat a run before trusting a difference of
 from __future__ import annotations
 
 import contextlib
-import itertools
 import os
 import statistics
 import subprocess
@@ -18,7 +17,7 @@ from typing import Callable, Iterator
 
 import torch
 
-__all__ = ["load_line", "busy_core", "timed", "timed_cpu", "heavy_skewed_clouds", "grid_cloud"]
+__all__ = ["load_line", "busy_core", "timed", "timed_cpu", "heavy_skewed_clouds"]
 
 
 def load_line() -> str:
@@ -79,21 +78,3 @@ def heavy_skewed_clouds(T: int, Q: int, n: int, seed: int = 0) -> torch.Tensor:
     return skewed @ A + shift
 
 
-def grid_cloud(T: int, n: int = 12, levels: int = 3, n_params: int = 6, seed: int = 0) -> torch.Tensor:
-    """A smooth random nonlinear map of a levels^n_params parameter grid, growing over time from a point (the shape
-    of a simulated information set).  Shape: (time, batch, state)."""
-    gen = torch.Generator().manual_seed(seed)
-    pts = torch.tensor(list(itertools.product(torch.linspace(-1, 1, levels).tolist(), repeat=n_params)),
-                       dtype=torch.float64)  # (batch, param)
-    A = torch.randn(n_params, n, generator=gen, dtype=torch.float64)
-    B = torch.randn(n_params, n, generator=gen, dtype=torch.float64)
-    C = torch.randn(n_params, n_params, generator=gen, dtype=torch.float64)
-    Wq = torch.randn(n_params, n_params, n, generator=gen, dtype=torch.float64) / n_params
-    tau = torch.linspace(0, 1, T, dtype=torch.float64)[:, None, None]  # (time, 1, 1)
-    lin = pts @ A  # (batch, state)
-    nonlin = torch.sin(1.5 * pts @ C) @ B + torch.einsum("qi,qj,ijk->qk", pts, pts, Wq)
-    rot = torch.randn(n, n, generator=gen, dtype=torch.float64) * 0.3
-    growth = tau * (1 + 2 * tau)
-    drift = torch.randn(n, generator=gen, dtype=torch.float64) * 5 * tau  # (time, 1, state)
-    X = growth * (lin + (0.05 + 2 * tau) * nonlin)  # (time, batch, state)
-    return X + (X @ rot) * tau + drift

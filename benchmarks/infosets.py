@@ -32,7 +32,9 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import busy_core, grid_cloud, heavy_skewed_clouds, load_line  # noqa: E402
+from _common import busy_core, heavy_skewed_clouds, load_line  # noqa: E402
+
+from neurofuzzy.infosets.synthetic import grid_cloud  # noqa: E402
 from neurofuzzy.infosets import default_v, j1, min_trace_cvxpy, min_trace_ellipsoid, mvee, mvee_cvxpy  # noqa: E402
 
 

@@ -122,6 +122,24 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     return f"neurofuzzy: warning: {message}\n"
 
 
+def with_threads_option(command):
+    """Run ``command(args)`` with its ``--threads`` as the process's thread setting for its duration (the commands
+    that take ``--threads``: simulate, infosets)."""
+    import functools
+
+    @functools.wraps(command)
+    def wrapped(args: argparse.Namespace) -> int:
+        from neurofuzzy.cli import CLIError
+        from neurofuzzy.utils.threads import scoped_threads
+
+        if args.threads is not None and args.threads < 1:
+            raise CLIError(f"--threads must be a positive integer, got {args.threads}")
+        with scoped_threads(args.threads):
+            return command(args)
+
+    return wrapped
+
+
 def build_parser() -> argparse.ArgumentParser:
     from neurofuzzy import __version__
 

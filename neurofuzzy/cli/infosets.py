@@ -7,6 +7,8 @@ import argparse
 import time
 from pathlib import Path
 
+from neurofuzzy.cli import with_threads_option
+
 __all__ = ["register", "run"]
 
 
@@ -33,24 +35,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _threads_from_args(command):
-    """Run ``command(args)`` with ``--threads`` as the process's thread setting for its duration."""
-    import functools
-
-    @functools.wraps(command)
-    def wrapped(args: argparse.Namespace) -> int:
-        from neurofuzzy.cli import CLIError
-        from neurofuzzy.utils.threads import scoped_threads
-
-        if args.threads is not None and args.threads < 1:
-            raise CLIError(f"--threads must be a positive integer, got {args.threads}")
-        with scoped_threads(args.threads):
-            return command(args)
-
-    return wrapped
-
-
-@_threads_from_args
+@with_threads_option
 def run(args: argparse.Namespace) -> int:
     from neurofuzzy.utils.paths import check_output_file  # output paths checked before any work
     check_output_file(args.out or Path(args.dataset).with_suffix(".infosets.pt"),

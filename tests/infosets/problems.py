@@ -11,10 +11,11 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import torch
+
+from neurofuzzy.infosets.synthetic import grid_cloud  # noqa: F401  (the tests' grid clouds)
 
 __all__ = ["random_spd", "ellipsoid_surface", "skewed_cloud", "grid_cloud", "ellipsoid_volume"]
 
@@ -52,20 +53,3 @@ def skewed_cloud(T: int, Q: int, n: int, seed: int = 0) -> torch.Tensor:
     return z @ A + shift
 
 
-def grid_cloud(T: int, n: int = 12, levels: int = 3, n_params: int = 6, seed: int = 0) -> torch.Tensor:
-    """Smooth random nonlinear map of a levels^n_params grid, growing over time from a point: (T, Q, n)."""
-    gen = torch.Generator().manual_seed(seed)
-    pts = torch.tensor(list(itertools.product(torch.linspace(-1, 1, levels).tolist(), repeat=n_params)),
-                       dtype=torch.float64)  # (batch, param)
-    A = torch.randn(n_params, n, generator=gen, dtype=torch.float64)
-    B = torch.randn(n_params, n, generator=gen, dtype=torch.float64)
-    C = torch.randn(n_params, n_params, generator=gen, dtype=torch.float64)
-    Wq = torch.randn(n_params, n_params, n, generator=gen, dtype=torch.float64) / n_params
-    tau = torch.linspace(0, 1, T, dtype=torch.float64)[:, None, None]  # (time, 1, 1)
-    lin = pts @ A  # (batch, state)
-    nonlin = torch.sin(1.5 * pts @ C) @ B + torch.einsum("qi,qj,ijk->qk", pts, pts, Wq)
-    rot = torch.randn(n, n, generator=gen, dtype=torch.float64) * 0.3
-    growth = tau * (1 + 2 * tau)
-    drift = torch.randn(n, generator=gen, dtype=torch.float64) * 5 * tau  # (time, 1, state)
-    X = growth * (lin + (0.05 + 2 * tau) * nonlin)  # (time, batch, state)
-    return X + (X @ rot) * tau + drift
