@@ -62,10 +62,22 @@ def _export(args: argparse.Namespace) -> int:
 
     from neurofuzzy.export import save_predictor
     from neurofuzzy.pipeline.export import predictor_from_checkpoint
+    from neurofuzzy.utils.lock import RunFolderLock
 
-    pred, _ = predictor_from_checkpoint(checkpoint)
-    method = "step" if horizon is None else "rollout"
-    ts, pt2 = save_predictor(pred, out / f"{args.stem}.ts", out / f"{args.stem}.pt2", method=method, horizon=horizon)
+    # the run folder is read and the output folder written under their locks: a run still writing either is not
+    # exported from or overwritten (one line naming its pid); the same folder is locked once
+    folders = list(dict.fromkeys([checkpoint.resolve().parent, out.resolve()]))
+    locks = [RunFolderLock(f, command="export") for f in folders]
+    try:
+        for lock in locks:
+            lock.acquire()
+        pred, _ = predictor_from_checkpoint(checkpoint)
+        method = "step" if horizon is None else "rollout"
+        ts, pt2 = save_predictor(pred, out / f"{args.stem}.ts", out / f"{args.stem}.pt2", method=method,
+                                 horizon=horizon)
+    finally:
+        for lock in locks:
+            lock.release()
     what = "one model step" if horizon is None else f"a rollout of {horizon} steps"
     print(f"wrote {ts} and {pt2} ({what}; {pred.rules} rules, {pred.p_dim} fuzzy parameters, Δτ = {pred.dt:g} s)")
     return 0

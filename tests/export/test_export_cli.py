@@ -84,4 +84,5 @@ def test_both_files_or_neither(run_dir, monkeypatch, capsys):
     assert ((run / "predictor.ts").read_bytes(), (run / "predictor.pt2").read_bytes()) == before  # the old pair
     assert main(["export", str(run), "--stem", "new"]) == 2
     assert not (run / "new.ts").exists() and not (run / "new.pt2").exists()  # neither
-    assert not [p for p in run.iterdir() if p.name.startswith(".")]  # no temporary files left
+    # no temporary files left (the folder's lock file stays: see neurofuzzy.utils.lock)
+    assert not [p for p in run.iterdir() if p.name.startswith(".") and p.name != ".neurofuzzy.lock"]

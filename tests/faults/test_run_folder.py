@@ -196,3 +196,14 @@ def test_two_runs_racing_on_one_folder(tmp_path):
 def test_two_runs_racing_on_one_folder_20_times(tmp_path):
     for i in range(20):
         _one_race(tmp_path, i)
+
+
+def test_export_from_a_folder_another_process_holds_is_refused(reference, tmp_path, capsys):
+    from neurofuzzy.utils.lock import RunFolderLock
+
+    out = copy_run(reference, tmp_path)
+    before = (out / "predictor.ts").read_bytes()
+    with RunFolderLock(out, command="run"):  # a run still writing this folder (the lock is not re-entrant)
+        one_line(capsys, main(["export", str(out)]), "is in use by another neurofuzzy process", "'run'")
+    assert (out / "predictor.ts").read_bytes() == before
+    assert main(["export", str(out), "--out", str(tmp_path / "again")]) == 0  # free again
