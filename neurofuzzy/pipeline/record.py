@@ -67,5 +67,5 @@ class RunRecord:
 
     def _write(self) -> None:
         blob = {"format": RECORD_FORMAT, "fingerprint": self.fingerprint, "stages": self.stages,
-                "seconds": getattr(self, "times", {}), "config": self.config}
+                "seconds": self.times, "config": self.config}
         atomic_write_bytes(self.path, json.dumps(blob, indent=1, default=str).encode())

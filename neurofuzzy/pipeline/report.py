@@ -155,7 +155,7 @@ def _units_table(summary: dict) -> str:
 
 
 def _split_info(name: str, ms, split) -> dict:
-    return {"file": f"{name}.pt", "maneuvers": list(ms.names), "kinds": sorted(set(ms.kinds)),
+    return {"file": RUN_FILES[name], "maneuvers": list(ms.names), "kinds": sorted(set(ms.kinds)),
             "vectors": ms.n_vectors, "roles": {r: ms.roles.count(r) for r in sorted(set(ms.roles))},
             "failed": int((~ms.ok).sum()), "steps": int(split.data.n_steps), "dt": float(split.data.t[1] - split.data.t[0]),
             "eps_add": split.eps_add.tolist()}

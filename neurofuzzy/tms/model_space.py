@@ -100,9 +100,9 @@ class _Job:
         if path is not None and path.exists():
             ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=fp)
             result, payload = CandidateResult.from_json(ck["result"]), ck.get("model")
-            model = payload if (self.ship or not payload) else loader(payload)
+            model = None if payload is None else payload if self.ship else loader(payload)
             _say(self.echo, _line(result, float(self.cfg.tms.epsilon_star)))
-            return result, (model or None), None, True
+            return result, model, None, True
         result, model = build(kept)
         payload = None if model is None else model.checkpoint_payload()
         if path is not None:

@@ -43,16 +43,16 @@ def claims(out: Path) -> dict:
 
 def copy_run(reference: Path, tmp_path: Path, undo: tuple[str, ...] = ()) -> Path:
     """A copy of the finished run whose stages ``undo`` are marked not done (their files removed)."""
+    from neurofuzzy.pipeline import RUN_FILES, STAGES
+
     out = tmp_path / "run"
     shutil.copytree(reference, out)
-    files = {"export": ("predictor.ts", "predictor.pt2", "selected.pt"),
-             "report": ("summary.json", "report.md", "tms_table.md", "tms_complexity.png", "proximity.png",
-                        "fuzzy_trajectories.png")}
+    files = {s.name: s.files for s in STAGES if s.name in ("export", "report")}  # the files those stages write
     record = json.loads((out / "run.json").read_text())
     for stage in undo:
         record["stages"].pop(stage)
-        for name in files.get(stage, ()):
-            (out / name).unlink(missing_ok=True)
+        for key in files.get(stage, ()):
+            (out / RUN_FILES[key]).unlink(missing_ok=True)
     (out / "run.json").write_text(json.dumps(record))
     return out
 
