@@ -179,8 +179,7 @@ class TMSConfig:
         "doc": "floating-point type of the model's rollouts, its scores and the exported predictor "
                "(identification is in float64): float32 or float64", "unit": ""})
     threads: int = field(default=1, metadata={
-        "doc": "torch threads for the stages after the simulation (the simulation chooses by the work; 0: leave "
-               "torch's own setting)", "unit": ""})
+        "doc": "torch threads for the whole run (0: leave torch's own setting)", "unit": ""})
     seed: int = field(default=0, metadata={
         "doc": "seed of torch for the run, of the fit's subsample and clustering, the polish windows and the mlp",
         "unit": ""})

@@ -30,7 +30,6 @@ are removed when the lock is taken.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import time
 from dataclasses import dataclass, field
@@ -114,9 +113,7 @@ def run_pipeline(config: RunConfig, out_dir: str | os.PathLike, *, resume: bool 
     """Run every stage into ``out_dir`` (see the module docstring). ``executor``: this process by default, or a
     :class:`~neurofuzzy.pipeline.executor.TorchrunExecutor` (``neurofuzzy run`` under torchrun picks it).
 
-    The stages after the simulation use ``tms.threads`` torch threads (when > 0), restored afterwards; the
-    simulation chooses its own by the work (:mod:`neurofuzzy.utils.threads`: the C kernel's two threads pay from
-    a few hundred vehicles per call, and its results do not depend on the count)."""
+    The run uses ``tms.threads`` torch threads (when > 0), restored afterwards."""
     executor = executor or LocalExecutor()
     out = Path(out_dir)
 
@@ -142,8 +139,14 @@ def _locked(config, out, resume, progress, echo, executor, open_record) -> RunRe
     done = executor.share(None if record is None else sorted(record.stages), "the stages done")
     ctx = RunContext(config=config, out=out, executor=executor, record=record, progress=progress,
                      echo=echo if executor.is_main else None)
+    threads = torch.get_num_threads()
+    if config.tms.threads:  # small batched work: one thread is fastest on few cores (benchmarks/run.py)
+        torch.set_num_threads(config.tms.threads)
     torch.manual_seed(config.tms.seed)
-    outputs, seconds = _run_stages(ctx, set(done))
+    try:
+        outputs, seconds = _run_stages(ctx, set(done))
+    finally:
+        torch.set_num_threads(threads)
     executor.barrier("end of the run")
     if not executor.is_main:
         return None
@@ -162,41 +165,22 @@ def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[s
         ctx.say(f"[{stage.name}]" + (" (resumed)" if resumed else "")
                 + (f" on {ctx.executor.world_size} ranks" if ctx.executor.world_size > 1 else ""))
         start = time.perf_counter()
-        with _stage_threads(ctx.config, stage):
-            outputs[stage.name] = _one_stage(ctx, stage, resumed, [outputs[n] for n in stage.needs])
+        fn = stage.module.load if resumed else stage.module.run
+        args = [outputs[n] for n in stage.needs]
+        if resumed:
+            ctx.executor.main(lambda stage=stage: _check_written(ctx, stage), f"checking the {stage.name} files")
+        if stage.everywhere:
+            value = fn(ctx, *args)
+            if not resumed:
+                ctx.executor.main(lambda stage=stage: ctx.record.mark(stage.name, files=_written(ctx, stage)),
+                                  f"recording the {stage.name} stage")
+        else:
+            def main_only(fn=fn, args=args, stage=stage, resumed=resumed):
+                value = fn(ctx, *args)
+                if not resumed:
+                    ctx.record.mark(stage.name, files=_written(ctx, stage))
+                return value
+            value = ctx.executor.main(main_only, f"the {stage.name} stage")
+        outputs[stage.name] = value
         seconds[stage.name] = round(time.perf_counter() - start, 2)
     return outputs, seconds
-
-
-@contextlib.contextmanager
-def _stage_threads(config: RunConfig, stage: Stage):
-    """``tms.threads`` torch threads for a stage (its small batched tensor work: one thread is fastest on few cores,
-    benchmarks/run.py), restored afterwards; the simulation keeps the caller's setting and chooses by the work."""
-    before = torch.get_num_threads()
-    if config.tms.threads and stage.name != "simulate":
-        torch.set_num_threads(config.tms.threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
-
-
-def _one_stage(ctx: RunContext, stage: Stage, resumed: bool, args: list) -> Any:
-    """Run (or, resumed, load) one stage where it runs, and record it done with the digests of its files."""
-    fn = stage.module.load if resumed else stage.module.run
-    if resumed:
-        ctx.executor.main(lambda: _check_written(ctx, stage), f"checking the {stage.name} files")
-    if stage.everywhere:
-        value = fn(ctx, *args)
-        if not resumed:
-            ctx.executor.main(lambda: ctx.record.mark(stage.name, files=_written(ctx, stage)),
-                              f"recording the {stage.name} stage")
-        return value
-
-    def main_only():
-        value = fn(ctx, *args)
-        if not resumed:
-            ctx.record.mark(stage.name, files=_written(ctx, stage))
-        return value
-
-    return ctx.executor.main(main_only, f"the {stage.name} stage")
