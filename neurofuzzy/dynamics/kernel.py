@@ -12,9 +12,9 @@ while its state stays in registers:
                           every record_every-th state is written out
 
 It is compiled with the system C compiler (``cc``, or ``$CC``) on first use, about a second, into a per-machine
-cache (``$NEUROFUZZY_CACHE`` or ``~/.cache/neurofuzzy``, keyed by the source, the compiler and the CPU), and loaded
-with :mod:`ctypes`, which releases the GIL, so threads can integrate disjoint slices of the batch. Without a
-compiler :func:`load_kernel` returns ``None`` and :func:`neurofuzzy.dynamics.simulate` uses the tensor path.
+cache (``$NEUROFUZZY_CACHE`` or ``~/.cache/neurofuzzy``, keyed by the source, the compiler and the CPU;
+:mod:`neurofuzzy.utils.cbuild`), and loaded with :mod:`ctypes`, which releases the GIL, so threads can integrate
+disjoint slices of the batch. Without a compiler :func:`load_kernel` returns ``None`` and :func:`neurofuzzy.dynamics.simulate` uses the tensor path.
 
 The arithmetic is IEEE float64 without contraction (``-ffp-contract=off``); the results equal the tensor path to
 rounding (``tests/dynamics/test_kernel.py`` checks 1e-12 on random states, controls and coefficients).
@@ -29,21 +29,13 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
-import os
-import platform
-import shutil
-import subprocess
-import sys
-import tempfile
-import threading
-from pathlib import Path
 
 import torch
 
 from neurofuzzy.dynamics.forces import N_STRIPS, strip_positions
 from neurofuzzy.dynamics.params import VehicleParams
 from neurofuzzy.dynamics.terms import Terms
+from neurofuzzy.utils.cbuild import build_library, cache_dir, run_in_blocks
 
 __all__ = ["load_kernel", "run_kernel", "kernel_flags", "cache_dir"]
 
@@ -246,50 +238,12 @@ def _source() -> str:
     return f"#define NP {len(VehicleParams._fields)}\n" + defines + _C_BODY % {"nstrip": N_STRIPS}
 
 
-def cache_dir() -> Path:
-    """Where built kernels are kept: ``$NEUROFUZZY_CACHE``, else ``$XDG_CACHE_HOME/neurofuzzy``, else
-    ``~/.cache/neurofuzzy``."""
-    if os.environ.get("NEUROFUZZY_CACHE"):
-        return Path(os.environ["NEUROFUZZY_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "neurofuzzy"
-
-
-def _cpu_key() -> str:
-    try:
-        info = Path("/proc/cpuinfo").read_text(errors="replace")
-        lines = [ln for ln in info.splitlines() if ln.startswith(("model name", "flags"))][:2]
-    except OSError:
-        lines = []
-    return "\n".join([platform.machine(), platform.processor(), *lines])
-
-
-_CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno", "-fno-trapping-math", "-fPIC", "-shared")
-
-
-def _build(cc: str, flags: tuple[str, ...], verbose: bool):
-    """Build (or find in the cache) one variant; the ctypes function, or ``None`` if it does not build."""
-    src = _source()
-    key = hashlib.sha256("\0".join([src, cc, *flags, _cpu_key()]).encode()).hexdigest()[:16]
-    lib = cache_dir() / "kernels" / f"nf_rk4_{key}.so"
-    if not lib.exists():
-        try:
-            lib.parent.mkdir(parents=True, exist_ok=True)
-            if verbose:
-                print(f"neurofuzzy: building the simulation kernel for this machine (once, ~1 s) in {lib.parent}",
-                      file=sys.stderr, flush=True)
-            with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-                c_file, so_file = Path(tmp) / "nf_rk4.c", Path(tmp) / "nf_rk4.so"
-                c_file.write_text(src)
-                subprocess.run([cc, *flags, "-o", str(so_file), str(c_file), "-lm"], check=True,
-                               capture_output=True, timeout=120)
-                os.replace(so_file, lib)  # atomic: a concurrent build of the same key writes the same file
-        except (OSError, subprocess.SubprocessError):
-            return None
-    try:
-        fn = ctypes.CDLL(str(lib)).nf_rk4
-    except OSError:
+def _build(verbose: bool):
+    """The ``nf_rk4`` ctypes function (built or found in the cache), or ``None`` if it does not build."""
+    lib = build_library("nf_rk4", _source(), what="simulation kernel", verbose=verbose)
+    if lib is None:
         return None
+    fn = lib.nf_rk4
     i64, ptr = ctypes.c_int64, ctypes.c_void_p
     fn.argtypes = [i64, i64, i64, i64, ptr, ptr, i64, ptr, ptr, ptr, ptr, ptr, ctypes.c_double, i64, i64, i64, i64,
                    i64, ptr, ptr]
@@ -327,12 +281,7 @@ def load_kernel(verbose: bool = True):
     """The compiled ``nf_rk4`` (a ctypes function), built on first use on this machine and checked against the
     tensor path on one step; ``None`` when no C compiler works or the check fails (``NEUROFUZZY_NO_KERNEL=1`` also
     disables it)."""
-    if os.environ.get("NEUROFUZZY_NO_KERNEL", "") not in ("", "0"):
-        return None
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    if cc is None:
-        return None
-    fn = _build(cc, _CFLAGS, verbose)
+    fn = _build(verbose)
     return fn if fn is not None and _agrees(fn) else None
 
 
@@ -359,25 +308,6 @@ def run_kernel(fn, y: torch.Tensor, commands: torch.Tensor, P: torch.Tensor, xi:
     args = (h.data_ptr(), commands.data_ptr(), batched, P.data_ptr(), xi.data_ptr(), y.data_ptr(),
             status.data_ptr(), n_ok.data_ptr(), float(pitch_limit), int(flags), int(record_every), int(phase),
             int(R), int(r0), states.data_ptr(), actuators.data_ptr())
-    threads = max(1, min(int(threads), (Q + 7) // 8))
-    if threads == 1:
-        fn(Q, 0, Q, nsteps, *args)
-    else:  # small blocks taken in turn: a thread on a busy core simply takes fewer of them
-        block = max(8, Q // (16 * threads) // 8 * 8)
-        starts = iter(range(0, Q, block))
-        lock = threading.Lock()
-
-        def work():
-            while True:
-                with lock:
-                    i0 = next(starts, None)
-                if i0 is None:
-                    return
-                fn(Q, i0, min(Q, i0 + block), nsteps, *args)
-
-        workers = [threading.Thread(target=work) for _ in range(threads)]
-        for t in workers:
-            t.start()
-        for t in workers:
-            t.join()
+    block = max(8, Q // (16 * max(1, int(threads))) // 8 * 8)  # small blocks taken in turn (whole lanes of 8)
+    run_in_blocks(lambda i0, i1: fn(Q, i0, i1, nsteps, *args), Q, min(int(threads), (Q + 7) // 8), block)
     return sum(1 for k in range(nsteps) if (phase + k + 1) % record_every == 0)

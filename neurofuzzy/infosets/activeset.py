@@ -17,15 +17,19 @@ from typing import Callable
 
 import torch
 
-__all__ = ["kumar_yildirim", "initial_active_set", "active_set_solve", "support_of", "face_limit", "face_point"]
+__all__ = ["kumar_yildirim", "ky_directions", "initial_active_set", "active_set_solve", "support_of", "face_limit", "face_point"]
+
+
+def ky_directions(n: int, seed: int = 0, dtype=torch.float64) -> torch.Tensor:
+    """The n random directions (n, n), row i the i-th, that the Kumar-Yildirim start orthogonalises in turn."""
+    return torch.randn(n, n, generator=torch.Generator().manual_seed(seed), dtype=dtype)
 
 
 def kumar_yildirim(Y: torch.Tensor, seed: int = 0) -> torch.Tensor:
     """Kumar-Yildirim initial points: for n directions, each orthogonal to the span of the previous picks'
     differences, the two extreme points of the projection. Y (B, Q, n) -> indices (B, 2n)."""
     B, Q, n = Y.shape
-    gen = torch.Generator().manual_seed(seed)
-    dirs = torch.randn(n, n, generator=gen, dtype=Y.dtype).expand(B, n, n)
+    dirs = ky_directions(n, seed, Y.dtype).expand(B, n, n)
     ar = torch.arange(B)
     basis = Y.new_zeros(B, n, 0)
     tiny = 1e-12 * Y.abs().amax((1, 2)).unsqueeze(-1)

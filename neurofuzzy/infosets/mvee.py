@@ -15,8 +15,11 @@ costs O(K d) per cloud on K active points. The default ``step="pairwise"`` does 
 the away point straight to the Khachiyan point with its exact line search (a rank-2 Woodbury update), which needed
 about half the iterations on our clouds. The stopping test is the relative gap
 max(max kappa / d - 1, 1 - min_{u>0} kappa / d) <= tol; the volume of the result is then within a factor about
-(1 + tol)^{d/2} of the optimum. The solver works in coordinates whitened by each cloud's covariance (the problem is
-affine-equivariant, the arithmetic is better conditioned there), and every cloud is padded with 2n virtual points
+(1 + tol)^{d/2} of the optimum. By default the iterations run in C, one cloud at a time
+(:mod:`neurofuzzy.infosets.ckernel`, built on first use; ``kernel=False`` or no C compiler: the batched tensor
+iterations below, which also solve any cloud the kernel reports as failed). The solver works in coordinates
+whitened by each cloud's covariance (the problem is affine-equivariant, the arithmetic is better conditioned
+there), and every cloud is padded with 2n virtual points
 (:mod:`neurofuzzy.infosets.padding`) so flat and single-point clouds stay finite. A final inflation by the largest
 squared Mahalanobis distance of the real points makes containment exact whatever the achieved gap.
 
@@ -28,16 +31,23 @@ from __future__ import annotations
 
 import torch
 
-from neurofuzzy.infosets.activeset import active_set_solve, face_limit, face_point, initial_active_set, support_of
+from neurofuzzy.infosets.activeset import (active_set_solve, face_limit, face_point, initial_active_set, ky_directions,
+                                           support_of)
+from neurofuzzy.infosets.ckernel import MAX_STATE, load_mvee_kernel, run_mvee_kernel
 from neurofuzzy.infosets.ellipsoid import Ellipsoids, inflate_to_contain
 from neurofuzzy.infosets.padding import DEFAULT_PAD_REL, pad_points, padding_delta
 from neurofuzzy.infosets.validation import ELLIPSOID_THREAD_CROSSOVER, as_points, auto_chunk
-from neurofuzzy.utils.threads import intra_op_threads
+from neurofuzzy.utils.threads import intra_op_threads, threads_for
 
 __all__ = ["mvee", "DEFAULT_TOL"]
 
 #: default relative gap of the Todd-Yildirim stopping test
 DEFAULT_TOL = 1e-6
+#: clouds per chunk from which the C kernel spreads them over every core by default (its threads take small blocks of
+#: clouds in turn, so a thread on a busy core takes fewer of them; torch's own operations stay on one thread). Measured
+#: with benchmarks/infosets.py, 1000 skewed clouds of 729 x 12 on the 2-core machine: 0.66 ms/cloud against 0.85 on
+#: one thread when idle, 0.74 against 0.79 with the other core busy
+KERNEL_THREAD_CROSSOVER = 64
 _REFRESH = 64  # iterations between recomputing M^{-1} from scratch (bounds rank-1 drift)
 _COMPACT_AFTER, _COMPACT_BELOW = 4, 0.75  # compact the batch after this many iterations once this fraction is live
 
@@ -183,7 +193,8 @@ def _mvee_scores(Y: torch.Tensor, P: torch.Tensor, u: torch.Tensor) -> torch.Ten
     return ((Y @ Minv) * Y).sum(-1) / d
 
 
-def _mvee_chunk(X: torch.Tensor, delta: torch.Tensor, tol: float, max_iter: int, active: int | None, step: str, newton_every: int):
+def _mvee_chunk(X: torch.Tensor, delta: torch.Tensor, tol: float, max_iter: int, active: int | None, step: str,
+                newton_every: int, kernel: bool, kernel_threads: int):
     T, Q, n = X.shape
     d = n + 1
     Xp = pad_points(X, delta)  # (time, batch + 2 state, state)
@@ -193,16 +204,28 @@ def _mvee_chunk(X: torch.Tensor, delta: torch.Tensor, tol: float, max_iter: int,
     w, V = torch.linalg.eigh(C)
     w = w.clamp_min(w[:, -1:] * 1e-14).clamp_min(1e-300)
     A = V * w.sqrt().unsqueeze(-2)  # x = m + A y
-    Y = (R @ V) / w.sqrt().unsqueeze(-2)  # whitened, (time, points, state)
+    Y = R @ (V / w.sqrt().unsqueeze(-2))  # whitened, (time, points, state)
     extra = active if active is not None else 4 * d
-    idx, u = initial_active_set(Y, extra)
-    Yl = torch.cat([Y, Y.new_ones(T, Y.shape[1], 1)], dim=-1)  # lifted q = (y, 1)
-    W, iters, gap = active_set_solve(Yl, idx, u, inner=lambda P, u, tl, bud: _run_inner(P, u, tl, bud, STEPS[step], newton_every), scores=_mvee_scores, tol=tol,
-                                     max_iter=max_iter, grow=2 * d)
+    fn = load_mvee_kernel() if kernel and step == "pairwise" and n <= MAX_STATE else None
+    if fn is not None:  # the same iterations in C, one cloud at a time; a failed cloud goes to the tensor path
+        W, iters, gap, status = run_mvee_kernel(fn, Y, ky_directions(n), extra=extra, tol=tol, max_iter=max_iter,
+                                                newton_every=newton_every, grow=2 * d,
+                                                threads=kernel_threads)
+        failed = status.nonzero().flatten()
+    else:
+        W = Y.new_zeros(T, Y.shape[1])
+        iters, gap = torch.zeros(T, dtype=torch.int64), Y.new_zeros(T)
+        failed = torch.arange(T)
+    if failed.numel():
+        Yf = Y[failed]
+        idx, u = initial_active_set(Yf, extra)
+        Yl = torch.cat([Yf, Yf.new_ones(*Yf.shape[:2], 1)], dim=-1)  # lifted q = (y, 1)
+        W[failed], iters[failed], gap[failed] = active_set_solve(
+            Yl, idx, u, inner=lambda P, u, tl, bud: _run_inner(P, u, tl, bud, STEPS[step], newton_every),
+            scores=_mvee_scores, tol=tol, max_iter=max_iter, grow=2 * d)
     W = W / W.sum(1, keepdim=True)
-    cy = (W.unsqueeze(-1) * Y).sum(1)  # (time, state)
-    Ry = Y - cy.unsqueeze(1)
-    S = n * (Ry * W.unsqueeze(-1)).mT @ Ry
+    cy = (W.unsqueeze(1) @ Y).squeeze(1)  # (time, state)
+    S = n * (Y.mT @ (W.unsqueeze(-1) * Y) - cy.unsqueeze(-1) * cy.unsqueeze(-2))  # Y is centred and whitened
     center = m + (A @ cy.unsqueeze(-1)).squeeze(-1)
     shape = A @ S @ A.mT
     padded = (W[:, Q:] > 0).any(1)
@@ -212,7 +235,7 @@ def _mvee_chunk(X: torch.Tensor, delta: torch.Tensor, tol: float, max_iter: int,
 
 def mvee(points, *, tol: float = DEFAULT_TOL, eps_add=None, delta=None, pad_rel: float = DEFAULT_PAD_REL,
          max_iter: int = 100_000, chunk_size: int | None = None, active: int | None = None, step: str = "pairwise",
-         newton_every: int = 16, progress=None, threads: int | None = None) -> Ellipsoids:
+         newton_every: int = 16, progress=None, threads: int | None = None, kernel: bool = True) -> Ellipsoids:
     """Minimum-volume enclosing ellipsoid of every cloud: points (T, Q, n) float64 -> :class:`Ellipsoids`.
 
     ``tol`` is the relative Todd-Yildirim gap; ``eps_add`` (the tube of eq. 7) or ``delta`` set the padding
@@ -221,7 +244,8 @@ def mvee(points, *, tol: float = DEFAULT_TOL, eps_add=None, delta=None, pad_rel:
     that within 128 MiB, see :func:`~neurofuzzy.infosets.validation.auto_chunk`); ``threads`` fixes torch's
     intra-op threads for the call (default: chosen by the chunk's size, :mod:`neurofuzzy.utils.threads`); ``active`` is the number
     of far points added to the Kumar-Yildirim start (default 4(n+1)); ``step`` is ``"pairwise"`` (default: the
-    Todd-Yildirim pair as one swap, about half the iterations) or ``"away"`` (separate Khachiyan and away steps). ``progress`` (a :class:`~neurofuzzy.utils.Progress`
+    Todd-Yildirim pair as one swap, about half the iterations) or ``"away"`` (separate Khachiyan and away steps, tensor
+    path only); ``kernel=False`` keeps the batched tensor iterations even where the C kernel is available. ``progress`` (a :class:`~neurofuzzy.utils.Progress`
     or anything with ``update(k)``) is advanced by the number of clouds done.
     """
     X = as_points(points)
@@ -235,9 +259,12 @@ def mvee(points, *, tol: float = DEFAULT_TOL, eps_add=None, delta=None, pad_rel:
     chunk_size = auto_chunk(chunk_size, Q, n)
     dlt = padding_delta(X, eps_add=eps_add, delta=delta, rel=pad_rel)
     parts = []
+    # chosen before intra_op_threads changes torch's count (which threads_for would read as the user's setting)
+    kernel_threads = threads_for(min(T, chunk_size), threads, crossover=KERNEL_THREAD_CROSSOVER)
     with intra_op_threads(min(T, chunk_size) * Q, threads, crossover=ELLIPSOID_THREAD_CROSSOVER):
         for start in range(0, T, chunk_size):
-            parts.append(_mvee_chunk(X[start:start + chunk_size], dlt, tol, max_iter, active, step, newton_every))
+            parts.append(_mvee_chunk(X[start:start + chunk_size], dlt, tol, max_iter, active, step, newton_every,
+                                     kernel, kernel_threads))
             if progress is not None:
                 progress.update(min(chunk_size, T - start))
     center, shape, iters, gap, padded = (torch.cat(p) for p in zip(*parts))
