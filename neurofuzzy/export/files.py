@@ -23,13 +23,14 @@ write through it.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import io
 import json
 import os
 import zipfile
 from pathlib import Path
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterator, Optional, Sequence, Tuple
 
 import torch
 
@@ -52,11 +53,36 @@ def frozen_copy(module: torch.nn.Module, *, requires_grad: bool = False, for_scr
     module = copy.deepcopy(module).eval()
     if not requires_grad:
         module.requires_grad_(False)
+    _compact_tensors(module)
     for sub in module.modules() if for_script else ():
         hook = getattr(sub, "prepare_script", None)
         if callable(hook):
             hook()
     return module
+
+
+def _compact_tensors(module: torch.nn.Module) -> None:
+    """Give every parameter and buffer its own contiguous storage: a strided view of a larger tensor would be
+    saved with its whole base (and torch.export's packager warns about it)."""
+    for sub in module.modules():
+        for store in (sub._parameters, sub._buffers):
+            for name, t in store.items():
+                if t is None or (t.is_contiguous() and t.untyped_storage().nbytes() == t.numel() * t.element_size()):
+                    continue
+                own = t.detach().clone(memory_format=torch.contiguous_format)
+                store[name] = torch.nn.Parameter(own, t.requires_grad) if isinstance(t, torch.nn.Parameter) else own
+
+
+@contextlib.contextmanager
+def _no_stack_traces() -> Iterator[None]:
+    """torch.export without a Python stack trace per graph node (symbolising them took ~40% of the export of a
+    model step here; the program and its numbers are the same)."""
+    before = torch.fx.config.do_not_emit_stack_traces
+    torch.fx.config.do_not_emit_stack_traces = True
+    try:
+        yield
+    finally:
+        torch.fx.config.do_not_emit_stack_traces = before
 
 
 def hashed_archive(data: bytes) -> bytes:
@@ -141,7 +167,8 @@ def program_bytes(module: torch.nn.Module, args: Optional[Sequence[torch.Tensor]
         raise TypeError("save_program: method and horizon apply to a predictor, not with explicit args")
     args = tuple(args)
     batch = torch.export.Dim("batch", min=1)
-    program = torch.export.export(frozen, args, dynamic_shapes=tuple({0: batch} for _ in args))
+    with _no_stack_traces():
+        program = torch.export.export(frozen, args, dynamic_shapes=tuple({0: batch} for _ in args))
     buf = io.BytesIO()
     torch.export.save(program, buf, extra_files={METADATA_FILE: json.dumps(meta, sort_keys=True)})
     return hashed_archive(buf.getvalue())
