@@ -5,6 +5,7 @@
     save_program(predictor, "predictor.pt2", method="step")  # torch.export program of one model step
     save_predictor(predictor, "predictor.ts", "predictor.pt2")   # the two above, both files or neither
     module, metadata = load_predictor("predictor.ts")       # .ts or .pt2: content hash checked, nothing unpickled
+    metadata = read_metadata("predictor.pt2")                # the metadata alone, the program not loaded
 
 ANFIS models are written through the same pair (:func:`neurofuzzy.anfis.export_torchscript` adds their
 description) and read with the same :func:`load_predictor`. :mod:`neurofuzzy.export.safe_load` needs only torch:
@@ -12,6 +13,7 @@ copy it to load a ``.pt2`` safely where neurofuzzy is not installed.
 """
 
 from neurofuzzy.export.files import load_predictor, save_predictor, save_program, save_torchscript
+from neurofuzzy.export.safe_load import read_metadata
 from neurofuzzy.export.predictor import FuzzyPredictor, box_points
 
-__all__ = ["FuzzyPredictor", "save_torchscript", "save_program", "save_predictor", "load_predictor"]
+__all__ = ["FuzzyPredictor", "save_torchscript", "save_program", "save_predictor", "load_predictor", "read_metadata"]

@@ -40,7 +40,7 @@ import zipfile
 from pathlib import Path
 from typing import Any, Dict, Tuple
 
-__all__ = ["load", "content_hash", "read_entries", "check_content_hash", "check_program_entries", "HASH_FILE",
+__all__ = ["load", "read_metadata", "content_hash", "read_entries", "check_content_hash", "check_program_entries", "HASH_FILE",
            "METADATA_FILE", "REEXPORT_HINT"]
 
 #: the content-hash entry, inside the archive's ``extra/`` folder
@@ -217,6 +217,23 @@ def _metadata(path, entries: Dict[str, bytes]) -> Dict[str, Any]:
         raise ValueError(f"{path}: its {METADATA_FILE} is not JSON; {REEXPORT_HINT}") from None
     if not isinstance(meta, dict):
         raise ValueError(f"{path}: its {METADATA_FILE} is not a JSON object; {REEXPORT_HINT}")
+    return meta
+
+
+def read_metadata(path: str | os.PathLike, *, require_hash: bool = True) -> Dict[str, Any]:
+    """The metadata of an exported ``.ts`` or ``.pt2`` without loading its program (a ``.pt2`` of the
+    physics-structured model takes seconds to load): the content hash checked as :func:`load` checks it, then the
+    archive's ``extra/metadata.json`` ({} when there is none). A ``.ts`` whose metadata lives only in the module's
+    ``metadata_json`` attribute is loaded to read it."""
+    path = Path(path)
+    if path.suffix.lower() not in (".ts", ".pt2"):
+        raise ValueError(f"{path}: unknown predictor file kind {path.suffix!r}; expected .ts (TorchScript) or .pt2 "
+                         "(torch.export)")
+    _, _, entries = read_entries(path)
+    check_content_hash(path, entries, require=require_hash)
+    meta = _metadata(path, entries)
+    if not meta and path.suffix.lower() == ".ts":
+        return load(path, require_hash=require_hash)[1]
     return meta
 
 

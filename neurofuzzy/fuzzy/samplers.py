@@ -29,7 +29,6 @@ import numpy as np
 import torch
 
 from neurofuzzy.utils.registry import Registry
-from scipy.stats import qmc
 
 from neurofuzzy.utils.validate import exact_names
 
@@ -125,9 +124,11 @@ def _scaled_with_nominal(fv, alpha: float, unit: torch.Tensor) -> tuple[torch.Te
     return torch.cat([fv.nominal[None, :], values], dim=0), 0, None
 
 
-def _qmc(engine_cls, method: str, fv, alpha, *, points, n, seed, max_size, **engine_kw):
+def _qmc(engine_name: str, method: str, fv, alpha, *, points, n, seed, max_size, **engine_kw):
+    from scipy.stats import qmc  # here: importing scipy.stats costs 0.6 s, and the grid sampler is the default
+
     n = _check_n(method, n, max_size)
-    engine = engine_cls(len(fv), scramble=True, rng=np.random.default_rng(seed), **engine_kw)
+    engine = getattr(qmc, engine_name)(len(fv), scramble=True, rng=np.random.default_rng(seed), **engine_kw)
     with warnings.catch_warnings():
         # Sobol's balance needs n a power of two; other n are still valid low-discrepancy points.
         warnings.filterwarnings("ignore", message=".*balance properties.*")
@@ -138,13 +139,13 @@ def _qmc(engine_cls, method: str, fv, alpha, *, points, n, seed, max_size, **eng
 @register_sampler("sobol")
 def sobol_sampler(fv, alpha: float, *, points=None, n=None, seed=0, max_size=100_000):
     """Scrambled Sobol' points (best with n a power of two) plus the nominal."""
-    return _qmc(qmc.Sobol, "sobol", fv, alpha, points=points, n=n, seed=seed, max_size=max_size)
+    return _qmc("Sobol", "sobol", fv, alpha, points=points, n=n, seed=seed, max_size=max_size)
 
 
 @register_sampler("lhs")
 def lhs_sampler(fv, alpha: float, *, points=None, n=None, seed=0, max_size=100_000):
     """A scrambled Latin hypercube (each parameter's range cut in n strata, one point each) plus the nominal."""
-    return _qmc(qmc.LatinHypercube, "lhs", fv, alpha, points=points, n=n, seed=seed, max_size=max_size)
+    return _qmc("LatinHypercube", "lhs", fv, alpha, points=points, n=n, seed=seed, max_size=max_size)
 
 
 @register_sampler("random")

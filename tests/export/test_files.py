@@ -11,7 +11,8 @@ import zipfile
 import pytest
 import torch
 
-from neurofuzzy.export import FuzzyPredictor, load_predictor, save_predictor, save_program, save_torchscript
+from neurofuzzy.export import (FuzzyPredictor, load_predictor, read_metadata, save_predictor, save_program,
+                               save_torchscript)
 from neurofuzzy.export import safe_load
 from neurofuzzy.export.files import torchscript_bytes
 from tests.export.blocked import run_without_package
@@ -98,6 +99,20 @@ def test_an_edited_entry_with_a_valid_crc_is_named(files, tmp_path, kind):
     bad = _write(tmp_path / f"edited.{kind}", entries, rehash=False)
     with pytest.raises(ValueError, match=rf"edited\.{kind}: {DAMAGED}"):
         load_predictor(bad)
+
+
+@pytest.mark.parametrize("kind", ["ts", "pt2"])
+def test_read_metadata_is_the_loaders_metadata_and_checks_the_hash(files, tmp_path, kind):
+    _, ts, pt2 = files
+    path = ts if kind == "ts" else pt2
+    assert read_metadata(path) == load_predictor(path)[1] and read_metadata(path)["fuzzy"]
+    entries = _entries(path)
+    i = next(k for k, (n, _) in enumerate(entries) if n.endswith("extra/metadata.json"))
+    entries[i] = (entries[i][0], entries[i][1].replace(b'"', b"'", 1))
+    with pytest.raises(ValueError, match=rf"edited\.{kind}: {DAMAGED}"):
+        read_metadata(_write(tmp_path / f"edited.{kind}", entries, rehash=False))
+    with pytest.raises(ValueError, match="unknown predictor file kind"):
+        read_metadata(tmp_path / "x.pt")
 
 
 def test_a_file_without_a_hash_is_refused_unless_asked(files, tmp_path):

@@ -366,14 +366,13 @@ def test_a_single_maneuver_config_is_refused_with_the_way_forward(tmp_path, body
 def test_reexport_reproduces_every_metadata_key(tiny, tmp_path, capsys):
     """`neurofuzzy export RUN/selected.pt` writes predictor.ts and predictor.pt2 whose metadata equal the run's
     own files key by key (vehicle and controls included), and the same rollout."""
-    from neurofuzzy.export import load_predictor
+    from neurofuzzy.export import read_metadata
 
     _, out, _, _ = tiny
     assert cli_main(["export", str(out / "selected.pt"), "--out", str(tmp_path / "again")]) == 0
     capsys.readouterr()
-    for name in ("predictor.ts", "predictor.pt2"):
-        first, meta = load_predictor(out / name)
-        again, meta2 = load_predictor(tmp_path / "again" / name)
+    for name in ("predictor.ts", "predictor.pt2"):  # the files' metadata, read as load_predictor reads it
+        meta, meta2 = read_metadata(out / name), read_metadata(tmp_path / "again" / name)
         assert meta2 == meta and {"vehicle", "controls", "envelope", "fuzzy"} <= set(meta), name
     m, m2 = torch.jit.load(str(out / "predictor.ts")), torch.jit.load(str(tmp_path / "again" / "predictor.ts"))
     x0 = torch.zeros(2, 12, dtype=torch.float64)
