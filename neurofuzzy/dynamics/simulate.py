@@ -66,6 +66,8 @@ DEFAULT_PITCH_LIMIT = math.radians(85.0)
 #: threads take small blocks of vehicles in turn, so a thread on a busy core takes fewer of them (measured with
 #: benchmarks/threads.py: two threads pay from Q = 256 on an idle 2-core machine)
 KERNEL_THREAD_CROSSOVER = 256
+#: vehicle-steps per kernel call below which that call runs on one thread whatever the crossover says
+KERNEL_CALL_MIN_WORK = 256 * 100
 #: Q from which the tensor path uses torch's intra-op threads on every core (below it one). Measured: two threads
 #: never paid up to Q = 10^4 (0.99-1.26x the time idle) and cost up to 90x with a busy core (Q = 729)
 TENSOR_THREAD_CROSSOVER = 10**6
@@ -303,6 +305,9 @@ class _Run:
         # one call for the whole run unless a progress bar or a strict stop needs the steps in 1 % chunks (each
         # call ends with the threads waiting for each other)
         step = 1 if law is not None else (max(1, N // 100) if (bar.enabled or strict) else N)
+        # threads are started for every call: worth it only for a call of many vehicle-steps (a closed-loop law
+        # calls once per step, where starting two threads costs more than the step)
+        n_threads = n_threads if self.Q * step >= KERNEL_CALL_MIN_WORK else 1
         for s in range(0, N, step):
             e = min(N, s + step)
             if law is not None:

@@ -179,7 +179,8 @@ class TMSConfig:
         "doc": "floating-point type of the model's rollouts, its scores and the exported predictor "
                "(identification is in float64): float32 or float64", "unit": ""})
     threads: int = field(default=1, metadata={
-        "doc": "torch threads for the whole run (0: leave torch's own setting)", "unit": ""})
+        "doc": "torch threads for the model-space stages (tms, eq. 8, export, report; 0: leave torch's own "
+               "setting); the simulation and the information sets choose theirs by the work", "unit": ""})
     seed: int = field(default=0, metadata={
         "doc": "seed of torch for the run, of the fit's subsample and clustering, the polish windows and the mlp",
         "unit": ""})

@@ -30,12 +30,13 @@ are removed when the lock is taken.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import torch
 
@@ -113,7 +114,8 @@ def run_pipeline(config: RunConfig, out_dir: str | os.PathLike, *, resume: bool 
     """Run every stage into ``out_dir`` (see the module docstring). ``executor``: this process by default, or a
     :class:`~neurofuzzy.pipeline.executor.TorchrunExecutor` (``neurofuzzy run`` under torchrun picks it).
 
-    The run uses ``tms.threads`` torch threads (when > 0), restored afterwards."""
+    The model-space stages use ``tms.threads`` torch threads (when > 0), restored afterwards; the simulation and
+    the information sets choose theirs by the work (:mod:`neurofuzzy.utils.threads`)."""
     executor = executor or LocalExecutor()
     out = Path(out_dir)
 
@@ -139,14 +141,8 @@ def _locked(config, out, resume, progress, echo, executor, open_record) -> RunRe
     done = executor.share(None if record is None else sorted(record.stages), "the stages done")
     ctx = RunContext(config=config, out=out, executor=executor, record=record, progress=progress,
                      echo=echo if executor.is_main else None)
-    threads = torch.get_num_threads()
-    if config.tms.threads:  # small batched work: one thread is fastest on few cores (benchmarks/run.py)
-        torch.set_num_threads(config.tms.threads)
     torch.manual_seed(config.tms.seed)
-    try:
-        outputs, seconds = _run_stages(ctx, set(done))
-    finally:
-        torch.set_num_threads(threads)
+    outputs, seconds = _run_stages(ctx, set(done))
     executor.barrier("end of the run")
     if not executor.is_main:
         return None
@@ -155,6 +151,27 @@ def _locked(config, out, resume, progress, echo, executor, open_record) -> RunRe
     ctx.say(report.final_line(outputs["report"].document))
     return RunResult(out_dir=out, results=space.results, selected=space.selected,
                      summary=outputs["report"].document, seconds=seconds)
+
+
+#: stages whose heavy work is a C kernel that picks its threads by the size of the work (its blocks taken in
+#: turn by the threads, so a busy core takes fewer); the other stages run on ``tms.threads`` torch threads
+_KERNEL_STAGES = ("simulate", "infosets")
+
+
+@contextlib.contextmanager
+def _stage_threads(config: RunConfig, name: str) -> Iterator[None]:
+    """``tms.threads`` torch threads for a stage of small batched torch work (one thread is fastest on few cores:
+    benchmarks/run.py), restored afterwards; a kernel stage keeps the caller's setting, so that the kernels'
+    own choice by the work (:mod:`neurofuzzy.utils.threads`) is not taken for a user's setting of one thread."""
+    if name in _KERNEL_STAGES or not config.tms.threads:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(config.tms.threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[str, float]]:
@@ -170,13 +187,15 @@ def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[s
         if resumed:
             ctx.executor.main(lambda stage=stage: _check_written(ctx, stage), f"checking the {stage.name} files")
         if stage.everywhere:
-            value = fn(ctx, *args)
+            with _stage_threads(ctx.config, stage.name):
+                value = fn(ctx, *args)
             if not resumed:
                 ctx.executor.main(lambda stage=stage: ctx.record.mark(stage.name, files=_written(ctx, stage)),
                                   f"recording the {stage.name} stage")
         else:
             def main_only(fn=fn, args=args, stage=stage, resumed=resumed):
-                value = fn(ctx, *args)
+                with _stage_threads(ctx.config, stage.name):
+                    value = fn(ctx, *args)
                 if not resumed:
                     ctx.record.mark(stage.name, files=_written(ctx, stage))
                 return value
