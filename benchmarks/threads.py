@@ -5,9 +5,12 @@
     python benchmarks/threads.py --repeats 5
 
 For each case (the C simulation kernel, the tensor simulation path, ``mvee``) and size it times the same call
-with ``threads=1`` and ``threads=2``, first with the machine as it is, then with one core kept busy by another
-process (``python -c "while True: pass"``), and prints a markdown table of the medians and the ratio
-t(2 threads) / t(1 thread) (below 1: the second thread pays). The load is printed before each half.
+with ``threads=1``, ``threads=2`` and the library's own choice (``threads=None``: by the work, see
+:mod:`neurofuzzy.utils.threads`; for ``mvee`` the C kernel's threads and torch's are chosen apart, while
+``threads=n`` fixes both), first with the machine as it is, then with one core kept busy by another process
+(``python -c "while True: pass"``), and prints a markdown table of the medians and the ratios
+t(2 threads) / t(1 thread) (below 1: the second thread pays) and t(default) / t(1 thread). The load is printed
+before each half.
 """
 
 from __future__ import annotations
@@ -54,16 +57,18 @@ def main(argv=None) -> int:
             for label, fn in rows:
                 t1, _ = timed(lambda: fn(1), args.repeats)
                 t2, _ = timed(lambda: fn(2), args.repeats)
-                results[label, busy] = (t1, t2)
+                td, _ = timed(lambda: fn(None), args.repeats)
+                results[label, busy] = (t1, t2, td)
                 print(f"  {label:<45} 1 thread {1e3 * t1:9.1f} ms   2 threads {1e3 * t2:9.1f} ms   "
-                      f"ratio {t2 / t1:5.2f}", flush=True)
+                      f"default {1e3 * td:9.1f} ms   2/1 {t2 / t1:5.2f}   default/1 {td / t1:5.2f}", flush=True)
     print(f"# after: {load_line()}; torch {torch.__version__}")
-    print("\n| call | 1 thread | 2 threads | 2 / 1 | 1 thread, busy | 2 threads, busy | 2 / 1, busy |")
-    print("|---|---|---|---|---|---|---|")
+    print("\n| call | 1 thread | 2 threads | 2 / 1 | default / 1 | 1 thread, busy | 2 threads, busy | 2 / 1, busy | "
+          "default / 1, busy |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for label, _ in rows:
-        (a1, a2), (b1, b2) = results[label, False], results[label, True]
-        print(f"| {label} | {1e3 * a1:.1f} ms | {1e3 * a2:.1f} ms | {a2 / a1:.2f} | {1e3 * b1:.1f} ms | "
-              f"{1e3 * b2:.1f} ms | {b2 / b1:.2f} |")
+        (a1, a2, ad), (b1, b2, bd) = results[label, False], results[label, True]
+        print(f"| {label} | {1e3 * a1:.1f} ms | {1e3 * a2:.1f} ms | {a2 / a1:.2f} | {ad / a1:.2f} | "
+              f"{1e3 * b1:.1f} ms | {1e3 * b2:.1f} ms | {b2 / b1:.2f} | {bd / b1:.2f} |")
     return 0
 
 

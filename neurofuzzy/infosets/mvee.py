@@ -43,11 +43,12 @@ __all__ = ["mvee", "DEFAULT_TOL"]
 
 #: default relative gap of the Todd-Yildirim stopping test
 DEFAULT_TOL = 1e-6
-#: clouds per chunk from which the C kernel spreads them over every core by default (its threads take small blocks of
-#: clouds in turn, so a thread on a busy core takes fewer of them; torch's own operations stay on one thread). Measured
-#: with benchmarks/infosets.py, 1000 skewed clouds of 729 x 12 on the 2-core machine: 0.66 ms/cloud against 0.85 on
-#: one thread when idle, 0.74 against 0.79 with the other core busy
-KERNEL_THREAD_CROSSOVER = 64
+#: points per chunk (clouds x points) from which the C kernel spreads the clouds over every core by default (its
+#: threads take small blocks of clouds in turn, so a thread on a busy core takes fewer of them; torch's own operations
+#: stay on one thread). Measured on the 2-core machine (benchmarks/infosets.py, benchmarks/threads.py): 1000 skewed
+#: clouds of 729 x 12 took 0.66 ms/cloud on two threads against 0.85 on one when idle, 0.74 against 0.79 with the
+#: other core busy; 64 clouds of 81 or 729 points gained when idle (0.7x the time) but lost with a core busy (1.2-1.5x)
+KERNEL_THREAD_CROSSOVER = 200_000
 _REFRESH = 64  # iterations between recomputing M^{-1} from scratch (bounds rank-1 drift)
 _COMPACT_AFTER, _COMPACT_BELOW = 4, 0.75  # compact the batch after this many iterations once this fraction is live
 
@@ -260,7 +261,7 @@ def mvee(points, *, tol: float = DEFAULT_TOL, eps_add=None, delta=None, pad_rel:
     dlt = padding_delta(X, eps_add=eps_add, delta=delta, rel=pad_rel)
     parts = []
     # chosen before intra_op_threads changes torch's count (which threads_for would read as the user's setting)
-    kernel_threads = threads_for(min(T, chunk_size), threads, crossover=KERNEL_THREAD_CROSSOVER)
+    kernel_threads = threads_for(min(T, chunk_size) * Q, threads, crossover=KERNEL_THREAD_CROSSOVER)
     with intra_op_threads(min(T, chunk_size) * Q, threads, crossover=ELLIPSOID_THREAD_CROSSOVER):
         for start in range(0, T, chunk_size):
             parts.append(_mvee_chunk(X[start:start + chunk_size], dlt, tol, max_iter, active, step, newton_every,
