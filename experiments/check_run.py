@@ -19,7 +19,17 @@ Independent of the code that made the claims: this script reads the split files 
 5. the test ε-level of ``predictor.ts`` (``torch.jit.load``, the shipped artifact) against the selected
    candidate's and the predictor's own ``epsilon_level``;
 6. eq. 8: each α-cut of the fuzzy proximity against the searched points stored in ``summary.json``, and the points
-   that define the cuts simulated afresh and rolled out by ``predictor.ts``.
+   that define the cuts simulated afresh and rolled out by ``predictor.ts``;
+7. the information sets (eqs. 4-6) of ``information_sets.json``: on each test maneuver, every ~1 s (τ = 0 left out),
+   the inclusion's states and the selected model's predictions (failed rows replaced by the nominal row) in tube
+   half-widths x_i / √ε_add,i, each cloud enclosed by its minimum-trace ellipsoid (eq. 5, v = 1, 2n virtual points
+   mean ± 10⁻³ e_i): per maneuver min/median/max over time of J1(model) / J1(inclusion), of the largest semi-axes'
+   ratio and of the inclusion's J1, the containment level c = max over x ∈ E_τ of (x − x̂_nom)ᵀ D_add⁻¹ (x − x̂_nom)
+   around the model's and the true nominal (its own dual search here: c = min over ν ≥ λ_max of
+   |b|² + ν + Σ λ_i b_i² / (ν − λ_i), b the centre offset in the shape's eigenbasis), its time and the verdict
+   c ≤ scale, and the padded share. The ellipsoids come from the library's ``min_trace_ellipsoid`` with the run's
+   settings (tol 1e-4) in the run's batch order, and that solver is held to cvxpy/Clarabel on the clouds of the
+   first test maneuver's last checked time: J1 within 3e-4 (its gap of 1e-4 on each side).
 
 Tolerance: a recomputed value agrees when |a − b| ≤ rtol·max(|a|, |b|) + ATOL, rtol = 1e-6 for a float64 run and
 1e-5 for a float32 one (``tms.dtype``; ``--rtol`` overrides). On the machine that made the run the numbers agree
@@ -54,7 +64,7 @@ FORBIDDEN = ("neurofuzzy.tms.scores", "neurofuzzy.tms.selection", "neurofuzzy.tm
 def model_grid(ms, dt: float) -> dict:
     """The maneuver set on the model grid: states every Δτ, actuators averaged over each Δτ.
 
-    -> {states (maneuver, vector, time, state), controls (maneuver, vector, time - 1, control)}"""
+    -> {states (maneuver, vector, time, state), controls (maneuver, vector, time - 1, control), t (time,)}"""
     h = float(ms.t[1] - ms.t[0])
     k = round(dt / h)
     if abs(k * h - dt) > 1e-9 * dt:
@@ -62,7 +72,7 @@ def model_grid(ms, dt: float) -> dict:
     n = (ms.t.shape[0] - 1) // k
     states = ms.states[:, :, 0: n * k + 1: k]  # (maneuver, vector, n + 1, state)
     blocks = ms.actuators[:, :, : n * k].unflatten(2, (n, k))  # (maneuver, vector, n, k, control)
-    return {"states": states, "controls": blocks.mean(3)}
+    return {"states": states, "controls": blocks.mean(3), "t": ms.t[0: n * k + 1: k].to(torch.float64)}
 
 
 def tube_eps_add(states: torch.Tensor, ok: torch.Tensor, nominal: int, tube: dict) -> torch.Tensor:
@@ -213,6 +223,98 @@ def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: 
     chk.check(f"eq. 8: r of the {len(idx)} cut-defining points, re-simulated", q.tolist(), r[idx].tolist(), rtol)
 
 
+def _over_time(r: torch.Tensor) -> list:
+    """[min, median, max] of one maneuver's values over time (all inf when one is not finite)."""
+    if not bool(torch.isfinite(r).all()):
+        return [math.inf] * 3
+    return [float(r.min()), float(torch.quantile(r, 0.5)), float(r.max())]
+
+
+def _ball_max(a: torch.Tensor, D: torch.Tensor) -> torch.Tensor:
+    """max over x in {x : (x − c)ᵀ D⁻¹ (x − c) ≤ 1} of |x − c + a|² for offsets a (batch, n), shapes D
+    (batch, n, n): with D = U Λ Uᵀ and b = Uᵀ a, the dual min over ν > λ_max of |b|² + ν + Σ λ_i b_i² / (ν − λ_i)
+    (convex in ν), by a ternary search on [λ_max, λ_max + √(Σ λ_i b_i²)] (the minimiser lies there)."""
+    lam, U = torch.linalg.eigh(D)
+    lam = lam.clamp_min(0.0)
+    b2 = (U.mT @ a.unsqueeze(-1)).squeeze(-1) ** 2
+    top = lam[:, -1]
+
+    def value(nu):
+        gap = (nu[:, None] - lam).clamp_min(1e-300)
+        return b2.sum(-1) + nu + torch.where(lam * b2 > 0, lam * b2 / gap, torch.zeros_like(gap)).sum(-1)
+
+    lo, hi = top.clone(), top + (lam * b2).sum(-1).sqrt() + 1e-12
+    for _ in range(200):
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        left = value(m1) < value(m2)
+        hi, lo = torch.where(left, m2, hi), torch.where(left, lo, m1)
+    return value(0.5 * (lo + hi))
+
+
+def check_infosets(chk: Checker, claimed, grid: dict, pred: torch.Tensor, ms, eps_add: torch.Tensor,
+                   ok: torch.Tensor, dt: float) -> None:
+    """7. the information-set claims (see the module docstring) recomputed from the test split and the selected
+    model's predictions."""
+    from neurofuzzy.infosets import min_trace_cvxpy, min_trace_ellipsoid
+
+    if claimed is None:
+        chk.same("information sets: written for the selected model", None, "a result")
+        return
+    true = grid["states"]  # (maneuver, vector, time, state)
+    M, W, T1, n = true.shape
+    nom = int(ms.nominal_index)
+    every = max(1, int(round(1.0 / dt)))
+    idx = torch.arange(every, T1, every)
+    K = idx.numel()
+
+    def clouds(x):  # -> (maneuver, time, vector, state) in tube half-widths
+        x = torch.where(ok[:, :, None, None], x.double(), x[:, nom: nom + 1].double().expand_as(x))[:, :, idx]
+        return (x / eps_add.sqrt()[:, None, None, :]).permute(0, 2, 1, 3)
+
+    X, P = clouds(true), clouds(pred)
+    finite = torch.isfinite(P).all(dim=(1, 2, 3))
+    P = torch.where(finite[:, None, None, None], P, X)
+    ones = torch.ones(n, dtype=torch.float64)
+    E = min_trace_ellipsoid(torch.cat([X, P]).reshape(2 * M * K, W, n), ones, tol=1e-4, delta=1e-3 * ones,
+                            chunk_size=256)
+    D = E.shape
+    j1 = D.diagonal(dim1=-2, dim2=-1).sum(-1).reshape(2, M, K)
+    axis = torch.linalg.eigvalsh(D)[:, -1].clamp_min(0.0).sqrt().reshape(2, M, K)
+    inf = torch.tensor(math.inf, dtype=torch.float64)
+    center = E.center[: M * K].reshape(M, K, n)
+    offsets = torch.cat([center - P[:, :, nom], center - X[:, :, nom]]).reshape(2 * M * K, n)
+    c = _ball_max(offsets, D[: M * K].repeat(2, 1, 1)).reshape(2, M, K)
+    c_model = torch.where(finite[:, None], c[0], inf)
+    t = grid["t"][idx]
+    same_grid = list(ms.names) == list(claimed["maneuver_names"]) and t.tolist() == claimed["times"]
+    grid_of = f"{M} × {K}"
+    chk.same("information sets: maneuvers and checked times", grid_of if same_grid else (list(ms.names), t.tolist()),
+             grid_of if same_grid else (claimed["maneuver_names"], claimed["times"]))
+    for key, r in (("j1_ratio", torch.where(finite[:, None], j1[1] / j1[0], inf)),
+                   ("semi_axis_ratio", torch.where(finite[:, None], axis[1] / axis[0], inf)),
+                   ("inclusion_j1", j1[0])):
+        chk.check(f"information sets: {key} (min, median, max × {M})",
+                  [v for m in range(M) for v in _over_time(r[m])],
+                  [claimed[key][m][s] for m in range(M) for s in ("min", "median", "max")])
+    worst = c_model.amax(1)
+    chk.check(f"information sets: containment level (× {M})", worst.tolist(), claimed["containment"])
+    chk.check(f"information sets: true nominal's level (× {M})", c[1].amax(1).tolist(),
+              claimed["inclusion_containment"])
+    chk.same("information sets: time of each containment level", t[c_model.argmax(1)].tolist(),
+             claimed["containment_time"])
+    chk.same(f"information sets: contained (c ≤ {claimed['scale']:g})",
+             [bool(v <= claimed["scale"]) for v in worst], claimed["contained"])
+    chk.same("information sets: finite predictions", finite.tolist(), claimed["finite"])
+    chk.check("information sets: padded share", float(E.padded.double().mean()), claimed["padded"])
+    # the solver against cvxpy/Clarabel: both clouds of the first maneuver's last checked time, padded as above
+    ref = []
+    for cloud in (X[0, -1], P[0, -1]):
+        pad = cloud.mean(0) + torch.cat([torch.eye(n), -torch.eye(n)]).double() * 1e-3
+        ref.append(float(torch.from_numpy(min_trace_cvxpy(torch.cat([cloud, pad]))[1]).trace()))
+    chk.check("information sets: J1 of 2 clouds, cvxpy/Clarabel", [float(j1[0, 0, -1]), float(j1[1, 0, -1])], ref,
+              3e-4)
+
+
 class _Fuzzy:
     """The fuzzy specs of a maneuver set as the attributes ``simulate_maneuver_set`` reads."""
 
@@ -296,6 +398,10 @@ def check(run: Path, rtol: float | None) -> Checker:
         chk.check("summary final.epsilon_level", summary["final"]["epsilon_level"], claimed)
         if (summary.get("proximity") or {}).get("points"):
             check_proximity(chk, m, test_ms, test_eps_add, summary["proximity"], dt)
+        with torch.no_grad():
+            test_pred = predict(models[selected], test_grid, test_ms.params, dtype)
+        check_infosets(chk, json.loads((run / "information_sets.json").read_text()), test_grid, test_pred, test_ms,
+                       test_eps_add, test_ok, dt)
     leaked = [name for name in FORBIDDEN if name in sys.modules]
     chk.same("imports: no scores/selection/model_space", leaked, [])
     print(f"check_run {run} (rtol {chk.rtol:g}, atol {ATOL:g}, rollouts in {str(dtype).replace('torch.', '')})")

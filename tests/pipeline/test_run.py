@@ -160,6 +160,10 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
     sel = next(c for c in bad["candidates"] if c["name"] == bad["selected"])
     sel["scores"]["test"]["epsilon"] *= 1 + 1e-4  # 100 × the tolerance, far below what the table shows
     (tampered / RUN_FILES["summary"]).write_text(json.dumps(bad, indent=2))
+    infosets = json.loads((out / RUN_FILES["infosets"]).read_text())
+    infosets["j1_ratio"][0]["median"] *= 1 + 1e-4
+    infosets["containment"][-1] *= 1 + 1e-4
+    (tampered / RUN_FILES["infosets"]).write_text(json.dumps(infosets))
     good_p, bad_p = _check_run(out), _check_run(tampered)  # both at once: each is seconds of rollouts
     good, bad_out = good_p.communicate(timeout=120), bad_p.communicate(timeout=120)
     assert good_p.returncode == 0, good[0] + good[1]
@@ -168,7 +172,10 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
     assert bad_p.returncode == 1, bad_out[0] + bad_out[1]
     flagged = [line.split("recomputed")[0].strip() for line in bad_out[0].splitlines() if line.startswith("BAD")]
     assert flagged == ["BAD  C=1: test epsilon", "BAD  predictor.ts: test ε-level = selected's",
-                       "BAD  predictor.ts: its epsilon_level attribute", "BAD  summary final.epsilon_level"]
+                       "BAD  predictor.ts: its epsilon_level attribute", "BAD  summary final.epsilon_level",
+                       "BAD  information sets: j1_ratio (min, median, max × 2)",
+                       "BAD  information sets: containment level (× 2)"]
+    assert "ok   information sets: J1 of 2 clouds, cvxpy/Clarabel" in good[0]
 
 
 # ------------------------------------------------------------------------------------- 3. the tube (eq. 7)
