@@ -28,8 +28,12 @@ Independent of the code that made the claims: this script reads the split files 
    around the model's and the true nominal (its own dual search here: c = min over ν ≥ λ_max of
    |b|² + ν + Σ λ_i b_i² / (ν − λ_i), b the centre offset in the shape's eigenbasis), its time and the verdict
    c ≤ scale, and the padded share. The ellipsoids come from the library's ``min_trace_ellipsoid`` with the run's
-   settings (tol 1e-4) in the run's batch order, and that solver is held to cvxpy/Clarabel on the clouds of the
-   first test maneuver's last checked time: J1 within 3e-4 (its gap of 1e-4 on each side).
+   settings (tol 1e-4) in the run's batch order, and each one is certified here: every real point inside it, and
+   its J1 within 2e-3 of the minimum trace J1* of its padded cloud, bracketed by weak duality from below (for any
+   weights w on the points, (tr S_w^½)² ≤ J1 of every ellipsoid holding them, S_w the w-weighted covariance; w
+   fitted by non-negative least squares to S_w ∝ D², which the optimum satisfies) and from above by the J1 of the
+   ellipsoid scaled to hold the virtual points too (the solver's tolerance lets a virtual support point lie up to
+   ~1e-3 outside). 2e-3 is finer than the 3 significant digits the report prints.
 
 Tolerance: a recomputed value agrees when |a − b| ≤ rtol·max(|a|, |b|) + ATOL, rtol = 1e-6 for a float64 run and
 1e-5 for a float32 one (``tms.dtype``; ``--rtol`` overrides). On the machine that made the run the numbers agree
@@ -177,6 +181,12 @@ class Checker:
         self.rows.append(f"{'ok ' if ok else 'BAD'}  {what:<44s} recomputed {show(recomputed):<26s} "
                          f"claimed {show(claimed)}")
 
+    def at_most(self, what: str, value: float, limit: float) -> None:
+        """A bound rather than a claim: ``value`` (computed here) must not exceed ``limit``."""
+        ok = value <= limit
+        self.bad += not ok
+        self.rows.append(f"{'ok ' if ok else 'BAD'}  {what:<44s} computed   {value:<26.6g} at most {limit:g}")
+
     def same(self, what: str, recomputed, claimed) -> None:
         ok = recomputed == claimed
         self.bad += not ok
@@ -255,7 +265,7 @@ def check_infosets(chk: Checker, claimed, grid: dict, pred: torch.Tensor, ms, ep
                    ok: torch.Tensor, dt: float) -> None:
     """7. the information-set claims (see the module docstring) recomputed from the test split and the selected
     model's predictions."""
-    from neurofuzzy.infosets import min_trace_cvxpy, min_trace_ellipsoid
+    from neurofuzzy.infosets import min_trace_ellipsoid
 
     if claimed is None:
         chk.same("information sets: written for the selected model", None, "a result")
@@ -306,13 +316,37 @@ def check_infosets(chk: Checker, claimed, grid: dict, pred: torch.Tensor, ms, ep
              [bool(v <= claimed["scale"]) for v in worst], claimed["contained"])
     chk.same("information sets: finite predictions", finite.tolist(), claimed["finite"])
     chk.check("information sets: padded share", float(E.padded.double().mean()), claimed["padded"])
-    # the solver against cvxpy/Clarabel: both clouds of the first maneuver's last checked time, padded as above
-    ref = []
-    for cloud in (X[0, -1], P[0, -1]):
-        pad = cloud.mean(0) + torch.cat([torch.eye(n), -torch.eye(n)]).double() * 1e-3
-        ref.append(float(torch.from_numpy(min_trace_cvxpy(torch.cat([cloud, pad]))[1]).trace()))
-    chk.check("information sets: J1 of 2 clouds, cvxpy/Clarabel", [float(j1[0, 0, -1]), float(j1[1, 0, -1])], ref,
-              3e-4)
+    inside, error = _certify(torch.cat([X, P]).reshape(2 * M * K, W, n), E.center, D)
+    chk.at_most(f"information sets: every point inside ({2 * M * K} ellipsoids)", inside, 1 + 1e-9)
+    chk.at_most("information sets: |J1 / J1* − 1|, dual bracket", error, 2e-3)
+
+
+def _certify(clouds: torch.Tensor, centers: torch.Tensor, shapes: torch.Tensor) -> tuple[float, float]:
+    """For each cloud and its ellipsoid (c, D): the largest (x − c)ᵀ D⁻¹ (x − c) over its real points, and the
+    bracket of J1 = tr D against the minimum trace J1* of the cloud padded with mean ± 10⁻³ e_i: lower ≤ J1* ≤ upper
+    (see the module docstring), so |J1 / J1* − 1| ≤ max(J1 / lower − 1, 1 − J1 / upper); the worst of each."""
+    import numpy as np
+    from scipy.optimize import nnls
+
+    n = clouds.shape[-1]
+    iu = np.triu_indices(n)
+    worst_r, worst = 0.0, 0.0
+    for cloud, c, D in zip(clouds.numpy(), centers.numpy(), shapes.numpy()):
+        pts = np.concatenate([cloud, cloud.mean(0) + np.concatenate([np.eye(n), -np.eye(n)]) * 1e-3])
+        y = pts - c
+        r = np.einsum("qi,qi->q", y, np.linalg.solve(D, y.T).T)
+        j1 = float(np.trace(D))
+        upper = max(float(r.max()), 1.0) * j1  # this ellipsoid scaled to hold every padded point
+        A = np.concatenate([np.stack([y[:, i] * y[:, j] for i, j in zip(*iu)]), y.T, np.ones((1, len(y)))])
+        A = np.concatenate([A, np.concatenate([-(D @ D)[iu], np.zeros(n + 1)])[:, None]], 1)
+        w = nnls(A, np.concatenate([np.zeros(len(iu[0]) + n), [1.0]]))[0][:-1]
+        w = w / w.sum()
+        cw = w @ pts
+        S = (pts - cw).T @ ((pts - cw) * w[:, None])
+        lower = float(np.sqrt(np.clip(np.linalg.eigvalsh(S), 0.0, None)).sum() ** 2)
+        worst_r = max(worst_r, float(r[: len(cloud)].max()))
+        worst = max(worst, j1 / lower - 1.0, 1.0 - j1 / upper)
+    return worst_r, worst
 
 
 class _Fuzzy:

@@ -123,11 +123,20 @@ def _killed_mid_tms(out: Path) -> None:
 
 
 def test_dead_rank_stops_the_run_and_one_process_resumes_it(tmp_path, reference_run):
-    """Checkpoints do not depend on the rank count: a two-rank launch that died is finished by a plain process."""
+    """Checkpoints do not depend on the rank count: a two-rank launch that died is finished by a plain process
+    (this one: the call job.py makes, as the shared reference run was made, without a second interpreter's start)."""
+    from neurofuzzy.pipeline import RunConfig, run_pipeline
+
     out = tmp_path / "run"
     _killed_mid_tms(out)
-    proc = single(JOB, CONFIG, out, "--resume")
-    assert "[simulate] (resumed)" in proc.stdout
+    said: list[str] = []
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # as job.py and the reference run
+    try:
+        run_pipeline(RunConfig.from_toml(CONFIG), out, resume=True, progress=False, echo=said.append)
+    finally:
+        torch.set_num_threads(threads)
+    assert "[simulate] (resumed)" in said
     _same_splits(reference_run, out)
     assert _results(out) == _results(reference_run)
 

@@ -175,7 +175,7 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
                        "BAD  predictor.ts: its epsilon_level attribute", "BAD  summary final.epsilon_level",
                        "BAD  information sets: j1_ratio (min, median, max × 2)",
                        "BAD  information sets: containment level (× 2)"]
-    assert "ok   information sets: J1 of 2 clouds, cvxpy/Clarabel" in good[0]
+    assert "ok   information sets: |J1 / J1* − 1|, dual bracket" in good[0]
 
 
 # ------------------------------------------------------------------------------------- 3. the tube (eq. 7)
