@@ -2,8 +2,8 @@
 it prints agrees with the files its run wrote."""
 
 import json
-import os
 import re
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -17,20 +17,22 @@ NOTEBOOK = ROOT / "experiments" / "tutorial.ipynb"
 
 
 @pytest.fixture(scope="module")
-def executed(tmp_path_factory):
-    work = tmp_path_factory.mktemp("tutorial")
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    old = os.environ.get("PYTHONPATH")
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([old] if old else []))  # the kernel finds the package
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+def executed(request):
+    """The notebook as executed by ``tests/notebook_runner.py``: started at the session's start (``conftest.py``),
+    or here when it was not."""
+    from tests.conftest import notebook_run
+
+    work, out, proc, log = notebook_run(request.config)
     try:
-        nbclient.NotebookClient(nb, timeout=240, kernel_name="python3",
-                                resources={"metadata": {"path": str(work)}}).execute()
-    finally:
-        if old is None:
-            os.environ.pop("PYTHONPATH")
-        else:
-            os.environ["PYTHONPATH"] = old
+        proc.wait(timeout=300)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    err = log.read_text(errors="replace")
+    nb = nbformat.read(out, as_version=4) if out.exists() else None
+    assert nb is not None, err[-3000:]
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []) if o.output_type == "error"]
+    assert not errors and proc.returncode == 0, (errors[:1], err[-3000:])
     text = "\n".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
                      if o.output_type == "stream" and o.get("name") == "stdout")
     return work, nb, text

@@ -15,6 +15,7 @@ import re
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -48,20 +49,48 @@ def _env(**extra) -> dict:
 TEARDOWN_ABORT = "terminate called without an active exception"
 
 
+class Launch:
+    """A torchrun launch of ``args``, started when made; :meth:`result` waits for it. ``done``: the file the job
+    writes last; a launch that failed only by a teardown abort after writing it is reported as a warning and
+    returned as exit 0 (its outputs are then checked by the test as usual)."""
+
+    def __init__(self, *args, nproc: int = 2, env: dict | None = None, done: Path | None = None) -> None:
+        self.args, self.done = args, done
+        cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", str(nproc), "--master-addr",
+               "127.0.0.1", "--master-port", str(_port()), *map(str, args)]
+        self._out, self._err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+        self.start = time.perf_counter()
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env or _env(), stdout=self._out, stderr=self._err, text=True)
+
+    def result(self) -> tuple[subprocess.CompletedProcess, float]:
+        try:
+            self.proc.wait(timeout=max(1.0, LIMIT_S - (time.perf_counter() - self.start)))
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+            raise
+        seconds = time.perf_counter() - self.start
+        self._out.seek(0)
+        self._err.seek(0)
+        proc = subprocess.CompletedProcess(self.proc.args, self.proc.returncode, self._out.read(), self._err.read())
+        done = self.done
+        if proc.returncode != 0 and done is not None and Path(done).exists() and TEARDOWN_ABORT in proc.stderr:
+            warnings.warn(f"torchrun {' '.join(map(str, self.args))}: a rank aborted in process-group teardown "
+                          f"after {Path(done).name} was written", RuntimeWarning)
+            proc = subprocess.CompletedProcess(proc.args, 0, proc.stdout, proc.stderr)
+        return proc, seconds
+
+
 def torchrun(*args, nproc: int = 2, env: dict | None = None, done: Path | None = None
              ) -> tuple[subprocess.CompletedProcess, float]:
-    """Launch ``args`` under torchrun. ``done``: the file the job writes last; a launch that failed only by a
-    teardown abort after writing it is reported as a warning and returned as exit 0 (its outputs are then checked
-    by the test as usual)."""
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", str(nproc), "--master-addr",
-           "127.0.0.1", "--master-port", str(_port()), *map(str, args)]
-    start = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=ROOT, env=env or _env(), capture_output=True, text=True, timeout=LIMIT_S)
-    if proc.returncode != 0 and done is not None and Path(done).exists() and TEARDOWN_ABORT in proc.stderr:
-        warnings.warn(f"torchrun {' '.join(map(str, args))}: a rank aborted in process-group teardown after "
-                      f"{Path(done).name} was written", RuntimeWarning)
-        proc = subprocess.CompletedProcess(proc.args, 0, proc.stdout, proc.stderr)
-    return proc, time.perf_counter() - start
+    """Launch ``args`` under torchrun and wait for it (see :class:`Launch`)."""
+    return Launch(*args, nproc=nproc, env=env, done=done).result()
+
+
+def two_rank_run(base: Path) -> Launch:
+    """The two-rank run of CONFIG into ``base / "two"`` (the conftest starts it with the session)."""
+    out = Path(base) / "two"
+    return Launch(JOB, CONFIG, out, done=out / "summary.json")
 
 
 def single(*args) -> subprocess.CompletedProcess:
@@ -100,9 +129,12 @@ def reference_run(tiny_run):
     return tiny_run[1]
 
 
-def test_two_ranks_give_the_single_process_run(tmp_path, reference_run):
-    out = tmp_path / "two"
-    proc, _ = torchrun(JOB, CONFIG, out, done=out / "summary.json")
+def test_two_ranks_give_the_single_process_run(request, reference_run):
+    from tests.conftest import background
+
+    launch = background(request.config, "two_ranks")  # started with the session: it runs beside the other tests
+    out = launch.args[2]
+    proc, _ = launch.result()
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "on 2 ranks" in proc.stdout and proc.stdout.count("[report]") == 1  # rank 0 alone reports
     _same_splits(reference_run, out)
