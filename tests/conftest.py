@@ -7,6 +7,8 @@ The tutorial notebook and the two-rank torchrun run start as their own processes
 ``BACKGROUND`` below) and run beside the tests; their tests wait for them.
 """
 
+import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -53,7 +55,8 @@ def _start(config, name: str):
         work.mkdir()
         with open(log, "w") as err:
             proc = subprocess.Popen([sys.executable, str(root / "tests" / "notebook_runner.py"), str(work),
-                                     str(out)], cwd=root, stdout=subprocess.DEVNULL, stderr=err)
+                                     str(out)], cwd=root, stdout=subprocess.DEVNULL, stderr=err,
+                                    start_new_session=True)
         handle = (work, out, proc, log)
     else:
         from tests.distributed.test_torchrun import two_rank_run
@@ -63,9 +66,12 @@ def _start(config, name: str):
     config._nf_background[name] = (base, handle)
 
 
+@pytest.hookimpl(trylast=True)  # after -m/-k have deselected: start only what will run
 def pytest_collection_modifyitems(session, config, items):
     import importlib.util
 
+    if config.option.collectonly:
+        return
     ids = [item.nodeid for item in items]
     for name, prefix in BACKGROUND.items():
         if not any(i.startswith(prefix) for i in ids):
@@ -92,7 +98,10 @@ def pytest_unconfigure(config):
 
     for base, handle in getattr(config, "_nf_background", {}).values():
         proc = handle[2] if isinstance(handle, tuple) else handle.proc
-        if proc.poll() is None:
-            proc.kill()
+        if proc.poll() is None:  # a session that ended early: stop the job and its children (kernel, ranks)
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
             proc.wait()
         shutil.rmtree(base, ignore_errors=True)

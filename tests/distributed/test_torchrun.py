@@ -60,7 +60,8 @@ class Launch:
                "127.0.0.1", "--master-port", str(_port()), *map(str, args)]
         self._out, self._err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
         self.start = time.perf_counter()
-        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env or _env(), stdout=self._out, stderr=self._err, text=True)
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, env=env or _env(), stdout=self._out, stderr=self._err, text=True,
+                                     start_new_session=True)  # its own group: the conftest can stop it and its ranks
 
     def result(self) -> tuple[subprocess.CompletedProcess, float]:
         try:
