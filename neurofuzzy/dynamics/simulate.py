@@ -218,7 +218,6 @@ def simulate(vehicle: Vehicle, x0, controls, t, *, method: str | Integrator = "r
                     controls=cmd_sched.shape[0] if cmd_sched is not None and cmd_sched.ndim == 3 else None,
                     actuator0=a0.shape[0] if a0 is not None and a0.ndim == 2 else None)
     kernel = _kernel_for(compile, integrator, dtype)
-    # chosen before intra_op_threads changes torch's count (which threads_for would read as the user's setting)
     n_threads = threads_for(Q, threads, crossover=KERNEL_THREAD_CROSSOVER) if kernel is not None else 1
     with intra_op_threads(Q, threads, crossover=TENSOR_THREAD_CROSSOVER):
         run = _Run(vehicle, Q, dtype, t, record_every, pitch_limit)

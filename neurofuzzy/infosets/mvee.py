@@ -260,7 +260,6 @@ def mvee(points, *, tol: float = DEFAULT_TOL, eps_add=None, delta=None, pad_rel:
     chunk_size = auto_chunk(chunk_size, Q, n)
     dlt = padding_delta(X, eps_add=eps_add, delta=delta, rel=pad_rel)
     parts = []
-    # chosen before intra_op_threads changes torch's count (which threads_for would read as the user's setting)
     kernel_threads = threads_for(min(T, chunk_size) * Q, threads, crossover=KERNEL_THREAD_CROSSOVER)
     with intra_op_threads(min(T, chunk_size) * Q, threads, crossover=ELLIPSOID_THREAD_CROSSOVER):
         for start in range(0, T, chunk_size):

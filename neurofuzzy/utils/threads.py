@@ -75,8 +75,16 @@ def _env_threads() -> int | None:
         raise ValueError(f"${THREADS_ENV} must be a positive integer number of threads, got {raw!r}") from None
 
 
+#: (the count intra_op_threads set, the caller's count before it), innermost last: a count this module set is not
+#: a user's setting, so a call nested in another's block (a kernel inside a simulation, say) still chooses by its
+#: own work
+_ours: list[tuple[int, int]] = []
+
+
 def _user_torch_threads() -> int | None:
     now = torch.get_num_threads()
+    if _ours and now == _ours[-1][0]:
+        now = _ours[0][1]  # the count the outermost block found: the caller's own
     if now != _TORCH_DEFAULT or os.environ.get("OMP_NUM_THREADS") or os.environ.get("MKL_NUM_THREADS"):
         return now
     return None
@@ -100,8 +108,10 @@ def intra_op_threads(batch: int, threads: int | None = None, *, crossover: int =
     before = torch.get_num_threads()
     if n != before:
         torch.set_num_threads(n)
+    _ours.append((n, before))
     try:
         yield n
     finally:
+        _ours.pop()
         if torch.get_num_threads() != before:
             torch.set_num_threads(before)

@@ -51,6 +51,20 @@ def test_context_restores_the_callers_setting():
     assert torch.get_num_threads() == before
 
 
+def test_a_count_set_by_an_enclosing_call_is_not_a_users_setting():
+    """A call nested in another's block chooses by its own work; a user's count set inside the block still wins."""
+    with th.intra_op_threads(1, crossover=10):  # the outer call's small work: one thread
+        assert torch.get_num_threads() == 1
+        assert th.threads_for(100, crossover=10) == th._TORCH_DEFAULT  # not the outer call's 1
+        with th.intra_op_threads(100, crossover=10) as n:
+            assert n == th._TORCH_DEFAULT
+        torch.set_num_threads(th._TORCH_DEFAULT + 1)  # the user's own call, inside the block
+        assert th.threads_for(1, crossover=10) == th._TORCH_DEFAULT + 1
+    torch.set_num_threads(th._TORCH_DEFAULT + 1)
+    with th.intra_op_threads(1, crossover=10) as n:  # a user's count outside any block is still the user's
+        assert n == th._TORCH_DEFAULT + 1 and th.threads_for(100, crossover=10) == th._TORCH_DEFAULT + 1
+
+
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
 def test_bad_counts_are_refused(bad, monkeypatch):
     with pytest.raises(ValueError, match=r"must be a positive integer number of threads"):
