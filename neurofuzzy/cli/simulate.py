@@ -112,19 +112,15 @@ def _with_record_step(cfg, record_step: float):
 def _library_maneuver(args: argparse.Namespace):
     """The run config at ``args.config`` and the training maneuver to fly: (config, (batch, index)), checked
     before any simulation."""
-    import torch
-
     from neurofuzzy.cli import CLIError, launched_by_torchrun
-    from neurofuzzy.dynamics.library import draw_maneuvers
     from neurofuzzy.pipeline import RunConfig
+    from neurofuzzy.pipeline.simulate import library_batches
 
     if launched_by_torchrun():
         raise CLIError("a run config's maneuver is simulated in one process; run `neurofuzzy simulate` without "
                        "torchrun (or `torchrun ... -m neurofuzzy run` for the whole library)")
     cfg = RunConfig.from_toml(args.config)
-    grid = cfg.simulation.simulation
-    t = torch.arange(grid.steps + 1, dtype=torch.float64) * grid.step  # (time,), as the run's simulate stage
-    batch = draw_maneuvers(cfg.envelope, cfg.library.train, t, seed=cfg.library.seeds[0])
+    batch = library_batches(cfg)["train"]  # drawn as the run's simulate stage draws it
     name = batch.names[0] if args.maneuver is None else args.maneuver
     if name not in batch.names:
         raise CLIError(f"--maneuver: no training maneuver {name!r} in {args.config} (its library.train draws "

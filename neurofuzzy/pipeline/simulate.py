@@ -28,7 +28,7 @@ from neurofuzzy.tms.data import TrajectoryData
 from neurofuzzy.tms.scores import Split, Splits, tube_rule
 from neurofuzzy.tms.selection import SPLITS
 
-__all__ = ["Datasets", "run", "load", "make_split", "make_splits", "split_parameters", "at_vertex"]
+__all__ = ["Datasets", "run", "load", "make_split", "make_splits", "split_parameters", "at_vertex", "library_batches"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,16 +98,24 @@ def _datasets(sets: dict[str, ManeuverSet], cfg: RunConfig) -> Datasets:
     return Datasets(**{name: sets[name] for name in SPLITS}, splits=make_splits(sets, cfg))
 
 
+def library_batches(cfg: RunConfig) -> dict:
+    """The maneuvers of each split, drawn from the envelope on the run's time grid: {"train", "validation",
+    "test"} -> ManeuverBatch (seeded by ``library.seeds`` in that order)."""
+    from neurofuzzy.dynamics.library import draw_maneuvers
+
+    sim, lib = cfg.simulation, cfg.library
+    t = torch.arange(sim.simulation.steps + 1, dtype=torch.float64) * sim.simulation.step
+    return {name: draw_maneuvers(cfg.envelope, getattr(lib, name), t, seed=seed)
+            for name, seed in zip(("train", "validation", "test"), lib.seeds)}
+
+
 def _plan(cfg: RunConfig) -> tuple:
     from neurofuzzy.data.simulate import build_fuzzy, build_parameter_set, build_vehicle
-    from neurofuzzy.dynamics.library import draw_maneuvers
 
     sim, lib = cfg.simulation, cfg.library
     vehicle = build_vehicle(sim.vehicle)
     fuzzy = build_fuzzy(sim, vehicle)
-    t = torch.arange(sim.simulation.steps + 1, dtype=torch.float64) * sim.simulation.step
-    batches = {name: draw_maneuvers(cfg.envelope, getattr(lib, name), t, seed=seed)
-               for name, seed in zip(("train", "validation", "test"), lib.seeds)}
+    batches = library_batches(cfg)
     grid = build_parameter_set(sim, fuzzy)
     held, held_roles = split_parameters(fuzzy, lib.holdout_vectors, lib.vector_seed)
     plan = {"train": (batches["train"], grid.values, _grid_roles(grid.values, fuzzy, grid.nominal_index),
