@@ -63,6 +63,7 @@ from neurofuzzy.anfis.constraints import MIN_WIDTH
 from neurofuzzy.anfis.membership import MEMBERSHIP_FUNCTIONS
 from neurofuzzy.anfis.rulebase import DEFAULT_MAX_RULES
 from neurofuzzy.utils import atomic_write_bytes
+from neurofuzzy.utils.validate import one_each
 
 __all__ = ["FIS", "FISMembership", "FISVariable", "FISRule", "read_fis", "write_fis", "evaluate"]
 
@@ -507,15 +508,6 @@ def _range(spans: List[Tuple[float, float]]) -> Tuple[float, float]:
     return (lo, hi) if hi > lo else (lo - 1.0, hi + 1.0)
 
 
-def _given(values, n: int, what: str, default):
-    if values is None:
-        return default
-    values = list(values)
-    if len(values) != n:
-        raise ValueError(f"expected {n} {what}, got {len(values)}")
-    return values
-
-
 def _from_model(model, name, input_names, output_names, input_ranges, output_ranges) -> FIS:
     cfg = model.config()
     kind = cfg.mf
@@ -543,13 +535,14 @@ def _from_model(model, name, input_names, output_names, input_ranges, output_ran
     same = bool(meta) and len(meta.get("inputs", [])) == n and len(meta.get("outputs", [])) == cfg.n_outputs
     in_meta = meta["inputs"] if same else [{} for _ in range(n)]
     out_meta = meta["outputs"] if same else [{} for _ in range(cfg.n_outputs)]
-    in_names = _given(input_names, n, "input names", [m.get("name", f"input{j + 1}") for j, m in enumerate(in_meta)])
-    out_names = _given(output_names, cfg.n_outputs, "output names",
-                       [m.get("name", f"output{o + 1}") for o, m in enumerate(out_meta)])
-    in_ranges = _given(input_ranges, n, "input ranges", [
+    in_names = one_each(input_names, n, "input_names", per="input",
+                        default=[m.get("name", f"input{j + 1}") for j, m in enumerate(in_meta)])
+    out_names = one_each(output_names, cfg.n_outputs, "output_names", per="output",
+                         default=[m.get("name", f"output{o + 1}") for o, m in enumerate(out_meta)])
+    in_ranges = one_each(input_ranges, n, "input_ranges", per="input", default=[
         tuple(m["range"]) if "range" in m else _range([_span(kind, p) for p in per_input[j]])
         for j, m in enumerate(in_meta)])
-    out_ranges = _given(output_ranges, cfg.n_outputs, "output ranges", [
+    out_ranges = one_each(output_ranges, cfg.n_outputs, "output_ranges", per="output", default=[
         tuple(m["range"]) if "range" in m else _range([(float(theta[:, -1, o].min()), float(theta[:, -1, o].max()))])
         for o, m in enumerate(out_meta)])
     if kind == "dsigmf":

@@ -16,6 +16,7 @@ from typing import Optional, Sequence, Tuple
 import torch
 
 from neurofuzzy.utils import save_png
+from neurofuzzy.utils.validate import one_each
 
 __all__ = ["plot_memberships"]
 
@@ -35,15 +36,6 @@ def _curves(model, k: int, grid: torch.Tensor):
         mu = model.mf.membership(xs)  # (points, rules, P)
         letter = _letters(model.premise_inputs[k])
         return [(f"{letter}{r + 1}", mu[:, r, k]) for r in range(model.n_rules)]
-
-
-def _checked_per_premise(values, n: int, what: str):
-    if values is None:
-        return None
-    values = list(values)
-    if len(values) != n:
-        raise ValueError(f"{what} must have one entry per premise input ({n}), got {len(values)}")
-    return values
 
 
 def plot_memberships(model, path, *, ranges: Optional[Sequence[Tuple[float, float]]] = None, data=None,
@@ -66,14 +58,11 @@ def plot_memberships(model, path, *, ranges: Optional[Sequence[Tuple[float, floa
     prem = model.premise_inputs
     if not prem:
         raise ValueError("the model has no premise inputs to plot")
-    names = list(input_names) if input_names is not None else [f"x{i + 1}" for i in range(model.n_inputs)]
-    if len(names) != model.n_inputs:
-        raise ValueError(f"input_names must name every model input ({model.n_inputs}), got {len(names)}")
-    units = list(units) if units is not None else None
-    if units is not None and len(units) != model.n_inputs:
-        raise ValueError(f"units must give one unit per model input ({model.n_inputs}), got {len(units)}")
-    scaling = _checked_per_premise(scaling, len(prem), "scaling")
-    ranges = _checked_per_premise(ranges, len(prem), "ranges")
+    n = model.n_inputs
+    names = one_each(input_names, n, "input_names", per="model input", default=[f"x{i + 1}" for i in range(n)])
+    units = one_each(units, n, "units", per="model input")
+    scaling = one_each(scaling, len(prem), "scaling", per="premise input")
+    ranges = one_each(ranges, len(prem), "ranges", per="premise input")
     fig, axes = plt.subplots(len(prem), 1, figsize=(7.5, 2.1 * len(prem) + 0.9), squeeze=False)
     for k, j in enumerate(prem):
         if ranges is not None:

@@ -18,7 +18,7 @@ import numbers
 from dataclasses import fields
 from typing import Any, Iterable, Mapping
 
-__all__ = ["ConfigError", "table", "keys", "real", "integer", "string", "boolean", "choice", "exact_names",
+__all__ = ["ConfigError", "table", "keys", "real", "integer", "string", "boolean", "choice", "exact_names", "one_each",
            "section"]
 
 
@@ -99,6 +99,17 @@ def exact_names(given: Iterable[str], names: Iterable[str], where: str, *, noun:
     extra = [k for k in given if k not in names]
     if missing or extra:
         raise ConfigError(f"{where} must name exactly {noun}{names}; missing {missing}, {extra_word} {extra}")
+
+
+def one_each(values: Any, n: int, where: str, *, per: str, default: Any = None) -> Any:
+    """``values`` as a list of exactly ``n`` entries, one per ``per`` (``None``: ``default``):
+    ``<where> must give one entry per <per> (<n>), got <len>`` (a ``ValueError``)."""
+    if values is None:
+        return default
+    values = list(values)
+    if len(values) != n:
+        raise ValueError(f"{where} must give one entry per {per} ({n}), got {len(values)}")
+    return values
 
 
 def section(cls: type, d: Any, where: str) -> Any:

@@ -32,3 +32,15 @@ def test_plot_writes_png(tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     clustered = ANFIS.from_clusters(X, 2)
     assert plot_memberships(clustered, tmp_path / "c.png", ranges=[(0, 1), (0, 1)]).stat().st_size > 1000
+
+
+def test_plot_refuses_lists_of_the_wrong_length(tmp_path):
+    import pytest
+
+    model = ANFIS.from_grid(torch.rand(20, 2, dtype=torch.float64), 2, mf="gbellmf")
+    for kw, what in (({"ranges": [(0, 1)]}, "ranges must give one entry per premise input (2), got 1"),
+                     ({"input_names": ["a"]}, "input_names must give one entry per model input (2), got 1"),
+                     ({"units": ["m", "s", "x"]}, "units must give one entry per model input (2), got 3")):
+        with pytest.raises(ValueError, match=__import__("re").escape(what)):
+            plot_memberships(model, tmp_path / "mf.png", **kw)
+    assert not (tmp_path / "mf.png").exists()
