@@ -69,15 +69,15 @@ def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
     ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=cfg.fingerprint())
     model = PhysicsFuzzyModel.from_payload(ck["model"]).eval()
     dtype = getattr(torch, cfg.tms.dtype)
-    for split in (REPORTING,):
-        got, want = score_model(model.rollout, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
-        # the same rollout of the same weights in the same dtype and chunks gives the same bits (measured: equal to
-        # the last bit on the default run); 1e-6 leaves room only for a different thread count between the scoring
-        # and this check, far below what an edit does (+0.05 on the consequents: test ε 0.0078 -> 0.88 there)
-        if not math.isclose(got, want, rel_tol=1e-6, abs_tol=1e-300):
-            raise ValueError(f"{path}: {sel.name} rebuilt from these weights has {split} ε-level {got:.7g}, but the "
-                             f"run reports {want:.7g}: the weights and the reported result disagree (the file was "
-                             f"damaged or edited); nothing was exported. Start a new run in another --out")
+    split = REPORTING
+    got, want = score_model(model.rollout, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
+    # the same rollout of the same weights in the same dtype and chunks gives the same bits (measured: equal to the
+    # last bit on the default run); 1e-6 leaves room only for a different thread count between the scoring and this
+    # check, far below what an edit does (+0.05 on the consequents: test ε 0.0078 -> 0.88 there)
+    if not math.isclose(got, want, rel_tol=1e-6, abs_tol=1e-300):
+        raise ValueError(f"{path}: {sel.name} rebuilt from these weights has {split} ε-level {got:.7g}, but the "
+                         f"run reports {want:.7g}: the weights and the reported result disagree (the file was "
+                         f"damaged or edited); nothing was exported. Start a new run in another --out")
     return model
 
 
