@@ -218,6 +218,7 @@ def test_simulate_flies_a_run_configs_training_maneuver(tmp_path, capsys):
                                    nominal_index=grid.nominal_index, store_every=0.1, chunk=8)
         assert len(ds) == len(grid) == 9 and ds.t.shape[0] == ms.t.shape[0] == 31  # z_g 3 × C_d 2 + its nominal
         torch.testing.assert_close(ds.t, ms.t, rtol=0, atol=1e-12)
+        # one batched call against the run's chunks of 8 maneuvers: the same arithmetic per vehicle up to rounding
         torch.testing.assert_close(ds.states, ms.states[index], rtol=1e-10, atol=1e-12)
         assert ds.config["maneuver"]["name"] == name and ds.config["maneuver"]["split"] == "train"
         assert ds.config["maneuver"]["x0"] == batch.x0[index].tolist()

@@ -89,7 +89,7 @@ def test_the_polish_logs_one_point_per_epoch(polished):
     # the loss is fit + λ · excess, as the polish computes it
     lam = 10.0
     for lo, f, e in zip(acc.Scalars("polish/loss"), acc.Scalars("polish/fit"), acc.Scalars("polish/excess")):
-        assert lo.value == pytest.approx(f.value + lam * e.value, rel=1e-5)
+        assert lo.value == pytest.approx(f.value + lam * e.value, rel=1e-5)  # three float32 event values
     # ε over the windows is above ε* (the reason the polish ran) at least at the start
     assert acc.Scalars("polish/epsilon")[0].value > 0.05
 
