@@ -19,9 +19,13 @@ vectors and all times) from its nominal trajectory in state i; ε-level = max ov
 The maneuvers are built here with plain torch (not with ``neurofuzzy.dynamics.library``, which made the training
 data), each randomised from ``--seed``; switching times are continuous draws (not on the model's 0.1 s grid, only
 on the simulator's 0.02 s grid); the closed-loop ones are PD laws written here. All of them (× 33 parameter vectors)
-are integrated in one batched ``simulate`` call (RK4, h = 0.02 s, float64). The predictor gets the actual actuator
-values averaged over each model step (trapezoid of the sampled values per simulator step, then the mean over the
-model step) and x(0); its rollout is compared with the truth sampled every ``m.dt`` s.
+are integrated in one batched ``simulate`` call (RK4, h = 0.02 s, float64). The predictor is driven by the
+**commands only** (no simulator state but x(0) enters it; its actuators start at the first command, as the
+vehicle's): an open-loop maneuver gives it its command signal averaged over each model step (what a user computes
+from the signal), a closed-loop one is flown with its PD law closed around the predictor (``step``, the law reading
+the predicted states every model step). The PD laws are digital autopilots sampling every ``m.dt`` s and holding
+their command in between, in the simulator as around the predictor. The rollout is compared with the truth sampled
+every ``m.dt`` s.
 
 Exit code 1 when a hard criterion fails (or the run made no predictor), 0 otherwise.
 """
@@ -251,17 +255,37 @@ def build_maneuvers(seed: int, tau: torch.Tensor) -> list[Maneuver]:
 
 class BatchLaw:
     """One control law for all rows: open-loop rows read their schedule at the step index of t, closed-loop rows
-    call their PD law.  sched (Q, time, 3); closed: [(slice of rows, law)]."""
+    call their PD law every ``every`` simulator steps and hold its command in between (a digital autopilot).
+    sched (Q, time, 3); closed: [(slice of rows, law)]."""
 
-    def __init__(self, sched: torch.Tensor, closed: list[tuple[slice, Callable]]):
-        self.sched, self.closed, self.N = sched, closed, sched.shape[1] - 1
+    def __init__(self, sched: torch.Tensor, closed: list[tuple[slice, Callable]], every: int):
+        self.sched, self.closed, self.N, self.every = sched, closed, sched.shape[1] - 1, every
+        self.held: dict[int, torch.Tensor] = {}
 
     def __call__(self, t: float, x: torch.Tensor, actuators: torch.Tensor) -> torch.Tensor:
         k = min(max(int(round(t / H)), 0), self.N)
         out = self.sched[:, k].clone()
-        for rows, law in self.closed:
-            out[rows] = law(t, x[rows], actuators[rows])
+        for i, (rows, law) in enumerate(self.closed):
+            if k % self.every == 0 or i not in self.held:
+                self.held[i] = law(H * (k - k % self.every), x[rows], actuators[rows])
+            out[rows] = self.held[i]
         return out
+
+
+@torch.no_grad()
+def fly_closed(m, law: Callable, x0: torch.Tensor, p: torch.Tensor, n: int, dt: float) -> torch.Tensor:
+    """The law closed around the predictor for n model steps, from x0 (rows, 12): -> states (rows, n + 1, state),
+    the commands it gave (rows, n, 3)."""
+    u = law(0.0, x0, torch.zeros_like(x0[:, :3]))
+    x = m.initial_state(x0, u, p)
+    xs, us = [x], []
+    for k in range(n):
+        if k:
+            u = law(k * dt, x[:, :12], x[:, 12:15])
+        x = m.step(x, u, p)
+        xs.append(x)
+        us.append(u)
+    return torch.stack(xs, 1), torch.stack(us, 1)
 
 
 # --------------------------------------------------------------------------------------------- parameter vectors
@@ -325,28 +349,36 @@ def run_check(m, seed: int) -> dict:
     x0 = torch.zeros(M * W, 12, dtype=F64)
     x0[:, 2], x0[:, 6] = Z0, U0
     vehicle = remus100(**{nm: P[:, i].clone() for i, nm in enumerate(names)})
-    law = BatchLaw(sched, closed) if closed else sched
+    law = BatchLaw(sched, closed, k) if closed else sched
     traj = simulate(vehicle, x0, law, tau, method="rk4", dtype=F64)
     timing["simulate_s"] = round(time.perf_counter() - start, 2)
 
-    # the model grid: states every dt, actuators averaged over each model step (trapezoid per simulator step)
+    # the model grid: states every dt; the commands (as given, held at each simulator step) averaged over each
+    # model step; the simulator's actuators only for the table's ranges
     n = (tau.numel() - 1) // k
     states = traj.states[:, : n * k + 1: k]  # (MW, n+1, 12)
+    cmd = traj.commands[:, : n * k].reshape(M * W, n, k, 3).mean(2)  # (MW, n, 3)
     act = traj.actuators[:, : n * k + 1]
-    act = (0.5 * (act[:, 1:] + act[:, :-1])).reshape(M * W, n, k, 3).mean(2)  # (MW, n, 3)
     t_model = tau[: n * k + 1: k]
 
     start = time.perf_counter()
     mdtype = m.fuzzy_nominal.dtype
     with torch.no_grad():
-        pred = m.rollout(states[:, 0].to(mdtype), act.to(mdtype), P.to(mdtype)).to(F64)
-        inside = m.in_envelope(states[:, :-1].to(mdtype), act.to(mdtype))  # (MW, n) bool
+        pred = m.rollout(states[:, 0].to(mdtype), cmd.to(mdtype), P.to(mdtype))  # (MW, n+1, 15)
+        u_model = cmd.to(mdtype).clone()  # the commands the predictor was given
+        for j, man in enumerate(maneuvers):  # closed loop: the PD law flies the predictor itself
+            if man.law is not None:
+                rows = slice(j * W, (j + 1) * W)
+                pred[rows], u_model[rows] = fly_closed(m, man.law, states[rows, 0].to(mdtype), P[rows].to(mdtype),
+                                                       n, dt)
+        inside = m.in_envelope(pred[:, :-1], u_model)  # (MW, n) bool
         try:  # which state or control leaves the envelope (a predictor without this method: not reported)
-            viol = m.envelope_violations(states[:, :-1].to(mdtype), act.to(mdtype))  # (MW, n, 15)
+            viol = m.envelope_violations(pred[:, :-1], u_model)  # (MW, n, variables)
         except (AttributeError, RuntimeError):
-            viol = torch.zeros(M * W, n, 15, dtype=torch.bool)
+            viol = torch.zeros(M * W, n, len(m.state_names) + 3, dtype=torch.bool)
+        pred = pred[..., :12].to(F64)
     timing["predictor_s"] = round(time.perf_counter() - start, 2)
-    var_names = list(STATE_NAMES) + ["delta_r", "delta_s", "n"]
+    var_names = list(m.state_names) + ["delta_r", "delta_s", "n"]
 
     rows = []
     for j, man in enumerate(maneuvers):

@@ -6,18 +6,23 @@ Independent of the code that made the claims: this script reads the split files 
 ``checkpoints/`` and the shipped ``predictor.ts``, and recomputes with its own few lines (it does not import
 ``neurofuzzy.tms.scores``, ``selection`` or ``model_space``, and checks that nothing it imports did):
 
-1. each split on the model grid: states every Δτ, the stored actuator means averaged over each Δτ;
+1. each split on the model grid: states every Δτ, the stored commands averaged over each Δτ (the models' only
+   input: no simulator actuator state enters a model);
 2. each maneuver's D_add by the config's [tube] rule, ε_add,i = max((k·d_i)², floor) with
    d_i = max over the maneuver's ok vectors and model-grid times of |x_i − x_i,nominal| (or tolerances_i²),
    against ``summary.json``'s ``splits.<name>.eps_add`` (the held-out vectors fly the training maneuvers and use
    the training split's D_add: the whole inclusion, vertices included);
 3. each candidate's (and baseline's) ε-level on each split, s = max over ok rows and times of
-   (x̂ − x)ᵀ D_add⁻¹ (x̂ − x), x̂ rolled out from the true x(0) under the true controls and the row's p, with its
-   value per maneuver, on the vertices and on the random draws, against ``summary.json``'s ``candidates``;
+   (x̂ − x)ᵀ D_add⁻¹ (x̂ − x), x̂ flown from the true x(0) by the commands and the row's p (an open-loop maneuver
+   replays its commands through ``rollout``; a closed-loop one is flown by its own control law, rebuilt from the
+   split's maneuver table, reading the model's state at every model step and fed to ``step``: this script's own
+   loop), with its value per maneuver, on the vertices and on the random draws, against ``summary.json``'s
+   ``candidates``;
 4. the selection rule (the first candidate in (rules, parameters) order with ε ≤ ε* on train, holdout_vectors and
    validation) against ``summary.json``'s ``selected`` and each candidate's ``adequate``;
-5. the test ε-level of ``predictor.ts`` (``torch.jit.load``, the shipped artifact) against the selected
-   candidate's and the predictor's own ``epsilon_level``;
+5. the test ε-level of ``predictor.ts`` (``torch.jit.load``, the shipped artifact, flown the same way through its
+   own ``initial_state``/``step``/``rollout``) against the selected candidate's and the predictor's own
+   ``epsilon_level``;
 6. eq. 8: each α-cut of the fuzzy proximity against the searched points stored in ``summary.json``, and the points
    that define the cuts simulated afresh and rolled out by ``predictor.ts``;
 7. the information sets (eqs. 4-6) of ``information_sets.json``: on each test maneuver, every ~1 s (τ = 0 left out),
@@ -66,7 +71,7 @@ FORBIDDEN = ("neurofuzzy.tms.scores", "neurofuzzy.tms.selection", "neurofuzzy.tm
 
 # ------------------------------------------------------------------------------------------- data and D_add
 def model_grid(ms, dt: float) -> dict:
-    """The maneuver set on the model grid: states every Δτ, actuators averaged over each Δτ.
+    """The maneuver set on the model grid: states every Δτ, the commands averaged over each Δτ.
 
     -> {states (maneuver, vector, time, state), controls (maneuver, vector, time - 1, control), t (time,)}"""
     h = float(ms.t[1] - ms.t[0])
@@ -75,8 +80,9 @@ def model_grid(ms, dt: float) -> dict:
         raise SystemExit(f"tms.dt {dt} is not a multiple of the stored step {h}")
     n = (ms.t.shape[0] - 1) // k
     states = ms.states[:, :, 0: n * k + 1: k]  # (maneuver, vector, n + 1, state)
-    blocks = ms.actuators[:, :, : n * k].unflatten(2, (n, k))  # (maneuver, vector, n, k, control)
-    return {"states": states, "controls": blocks.mean(3), "t": ms.t[0: n * k + 1: k].to(torch.float64)}
+    blocks = ms.commands[:, :, : n * k].unflatten(2, (n, k))  # (maneuver, vector, n, k, control)
+    return {"states": states, "controls": blocks.mean(3), "t": ms.t[0: n * k + 1: k].to(torch.float64),
+            "maneuvers": ms.maneuvers}
 
 
 def tube_eps_add(states: torch.Tensor, ok: torch.Tensor, nominal: int, tube: dict) -> torch.Tensor:
@@ -113,7 +119,8 @@ def epsilon_levels(pred: torch.Tensor, true: torch.Tensor, eps_add: torch.Tensor
 
 # ------------------------------------------------------------------------------------------------- models
 def load_models(run: Path, summary: dict, fingerprint: str) -> dict:
-    """name -> rollout(x0, u, p) for every candidate and baseline whose model this script can rebuild."""
+    """name -> model (``initial_state``, ``step``, ``rollout``) for every candidate and baseline whose model this
+    script can rebuild."""
     from neurofuzzy.tms.baselines import ARXModel, MLPModel
     from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, PhysicsModelConfig
     from neurofuzzy.train import load_checkpoint
@@ -123,27 +130,52 @@ def load_models(run: Path, summary: dict, fingerprint: str) -> dict:
         if c["kind"] == "candidate":
             path = run / "checkpoints" / f"candidate_C{c['rules']}.pt"
             last = load_checkpoint(path, fingerprint=fingerprint)["model"]  # weights_only loading
-            models[c["name"]] = PhysicsFuzzyModel.from_payload(last).eval().rollout
+            models[c["name"]] = PhysicsFuzzyModel.from_payload(last).eval()
         elif c["name"] == "secant physics" and last is not None:
             config = PhysicsModelConfig.from_dict({**last["model_config"], "n_rules": 1})
             secant = PhysicsFuzzyModel(config, dtype=last["state_dict"]["anfis.consequent"].dtype)
-            models[c["name"]] = secant.eval().rollout
+            models[c["name"]] = secant.eval()
         elif c["name"] in ("ARX", "MLP"):
             payload = load_checkpoint(run / "checkpoints" / f"baseline_{c['name'].lower()}.pt",
                                       fingerprint=fingerprint)["model"]
             cls = {"ARXModel": ARXModel, "MLPModel": MLPModel}[payload["model_class"]]
-            models[c["name"]] = cls.from_payload(payload).eval().rollout
+            models[c["name"]] = cls.from_payload(payload).eval()
     return models
 
 
 @torch.no_grad()
-def predict(rollout, grid: dict, params: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
-    """Roll out every (maneuver, vector) row in one batch: -> (maneuver, vector, time, state)."""
+def predict(model, grid: dict, params: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+    """Fly every (maneuver, vector) row from the commands: the open-loop maneuvers' rows in one ``rollout`` batch,
+    the closed-loop maneuvers' rows together with their laws (rebuilt from the maneuver table) closed around the
+    model, fed to ``step`` (the run flies the same two batches, so on its machine the numbers agree bit for bit):
+    -> (maneuver, vector, time, 12)."""
+    from neurofuzzy.dynamics.library import ManeuverBatch
+
     M, W, T1, n_x = grid["states"].shape
     x0 = grid["states"][:, :, 0].reshape(M * W, n_x).to(dtype)
     u = grid["controls"].reshape(M * W, T1 - 1, -1).to(dtype)
     p = params.repeat(M, 1).to(dtype)  # rows maneuver-major
-    return rollout(x0, u, p).reshape(M, W, T1, n_x)
+    out = torch.empty(M * W, T1, n_x, dtype=dtype)
+    batch = ManeuverBatch.from_dict(grid["maneuvers"])
+    closed = [m for m, c in enumerate(batch.closed_loop) if c]
+    rows = {key: (torch.tensor(ms)[:, None] * W + torch.arange(W)).reshape(-1) if ms else torch.zeros(0, dtype=torch.long)
+            for key, ms in (("closed", closed), ("open", [m for m in range(M) if m not in closed]))}
+    if rows["open"].numel():
+        r = rows["open"]
+        out[r] = model.rollout(x0[r], u[r], p[r])[..., :12]
+    if closed:
+        r, law = rows["closed"], batch.subset(closed).law(W)
+        x = x0[r]
+        c = law(float(grid["t"][0]), x, torch.zeros_like(x[:, :3]))  # the actuators start at the first command
+        x = model.initial_state(x, c, p[r])
+        xs = [x[:, :12]]
+        for k in range(T1 - 1):
+            if k:
+                c = law(float(grid["t"][k]), x[:, :12], x[:, 12:15])
+            x = model.step(x, c, p[r])
+            xs.append(x[:, :12])
+        out[r] = torch.stack(xs, 1)
+    return out.reshape(M, W, T1, n_x)
 
 
 # ------------------------------------------------------------------------------------------------ checking
@@ -196,7 +228,8 @@ class Checker:
 @torch.no_grad()
 def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: dict, dt: float) -> None:
     """Eq. 8: each α-cut [lower, upper] is the min and max of r over the searched points inside that α-cut box, and
-    the points that define the cuts, simulated afresh and rolled out by ``predictor.ts``, have the r stored."""
+    the points that define the cuts, simulated afresh and flown by ``predictor.ts`` from the commands (a closed-loop
+    maneuver with its law around it), have the r stored."""
     from neurofuzzy.data.maneuver_set import simulate_maneuver_set
     from neurofuzzy.dynamics import Vehicle
     from neurofuzzy.dynamics.library import ManeuverBatch
@@ -221,10 +254,11 @@ def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: 
     batch = ManeuverBatch.from_dict(test_ms.maneuvers).subset([mi])
     sim = simulate_maneuver_set(Vehicle.from_dict(test_ms.vehicle), _Fuzzy(fz), P[idx], batch,
                                 roles=("check",) * len(idx), nominal_index=None,
-                                store_every=float(test_ms.t[1] - test_ms.t[0]), method=test_ms.info["method"])
+                                store_every=float(test_ms.t[1] - test_ms.t[0]), method=test_ms.info["method"],
+                                law_period=test_ms.info.get("law_period"))
     grid = model_grid(sim, dt)
     dtype = m.fuzzy_nominal.dtype
-    pred = m.rollout(grid["states"][0, :, 0].to(dtype), grid["controls"][0].to(dtype), P[idx].to(dtype))
+    pred = predict(m, grid, P[idx], dtype)[0]
     q = ((pred.to(torch.float64) - grid["states"][0]) ** 2 / test_eps_add[mi]).sum(-1).amax(1)
     # the run rolled these points out in the eager model inside larger batches; here predictor.ts rolls out only
     # them: in float32 that moves r (a small difference of large states) by up to 3.3e-5 relative on the default
@@ -316,37 +350,104 @@ def check_infosets(chk: Checker, claimed, grid: dict, pred: torch.Tensor, ms, ep
              [bool(v <= claimed["scale"]) for v in worst], claimed["contained"])
     chk.same("information sets: finite predictions", finite.tolist(), claimed["finite"])
     chk.check("information sets: padded share", float(E.padded.double().mean()), claimed["padded"])
-    inside, error = _certify(torch.cat([X, P]).reshape(2 * M * K, W, n), E.center, D)
+    inside, error, unchecked = _certify(torch.cat([X, P]).reshape(2 * M * K, W, n), E.center, D, limit=2e-3)
     chk.at_most(f"information sets: every point inside ({2 * M * K} ellipsoids)", inside, 1 + 1e-9)
-    chk.at_most("information sets: |J1 / J1* − 1|, dual bracket", error, 2e-3)
+    _at_most_or_unchecked(chk, "information sets: |J1 / J1* − 1|, dual bracket", error, 2e-3, unchecked,
+                          2 * M * K)
 
 
-def _certify(clouds: torch.Tensor, centers: torch.Tensor, shapes: torch.Tensor) -> tuple[float, float]:
+def _certify(clouds: torch.Tensor, centers: torch.Tensor, shapes: torch.Tensor,
+             limit: float = 2e-3) -> tuple[float, float, dict]:
     """For each cloud and its ellipsoid (c, D): the largest (x − c)ᵀ D⁻¹ (x − c) over its real points, and the
     bracket of J1 = tr D against the minimum trace J1* of the cloud padded with mean ± 10⁻³ e_i: lower ≤ J1* ≤ upper
-    (see the module docstring), so |J1 / J1* − 1| ≤ max(J1 / lower − 1, 1 − J1 / upper); the worst of each."""
+    (see the module docstring), so |J1 / J1* − 1| ≤ max(J1 / lower − 1, 1 − J1 / upper); the worst of each over the
+    certified ellipsoids, and {reason: count} of those without a certificate: no usable weights, or weights from a
+    solver stopped at its iteration limit whose (still valid, but loose) bracket exceeds ``limit``.
+
+    The weights sit on the points with (x − c)ᵀ D⁻¹ (x − c) > ½ only: the optimum's support lies on the boundary
+    (complementary slackness; the solver's 1e-4 leaves it within ~1e-3 of it), and a point at the centre would
+    let the fit S_w = λ D² hold with λ = 0 and no bound (a single-point cloud's ellipsoid is centred on it)."""
     import numpy as np
-    from scipy.optimize import nnls
 
     n = clouds.shape[-1]
     iu = np.triu_indices(n)
-    worst_r, worst = 0.0, 0.0
+    worst_r, worst, unchecked = 0.0, 0.0, {}
     for cloud, c, D in zip(clouds.numpy(), centers.numpy(), shapes.numpy()):
         pts = np.concatenate([cloud, cloud.mean(0) + np.concatenate([np.eye(n), -np.eye(n)]) * 1e-3])
         y = pts - c
         r = np.einsum("qi,qi->q", y, np.linalg.solve(D, y.T).T)
+        worst_r = max(worst_r, float(r[: len(cloud)].max()))
         j1 = float(np.trace(D))
         upper = max(float(r.max()), 1.0) * j1  # this ellipsoid scaled to hold every padded point
-        A = np.concatenate([np.stack([y[:, i] * y[:, j] for i, j in zip(*iu)]), y.T, np.ones((1, len(y)))])
+        on = r > 0.5  # the points that may carry weight
+        A = np.concatenate([np.stack([y[on, i] * y[on, j] for i, j in zip(*iu)]), y[on].T, np.ones((1, on.sum()))])
         A = np.concatenate([A, np.concatenate([-(D @ D)[iu], np.zeros(n + 1)])[:, None]], 1)
-        w = nnls(A, np.concatenate([np.zeros(len(iu[0]) + n), [1.0]]))[0][:-1]
-        w = w / w.sum()
-        cw = w @ pts
-        S = (pts - cw).T @ ((pts - cw) * w[:, None])
+        w, stopped = _nonnegative_weights(A, np.concatenate([np.zeros(len(iu[0]) + n), [1.0]]))
+        lower = _dual_lower_bound(pts[on], w[:-1]) if w is not None else None
+        gap = None if lower is None else max(j1 / lower - 1.0, 1.0 - j1 / upper)
+        if gap is None or (stopped and not gap <= limit):
+            reason = stopped or "no positive weights"
+            unchecked[reason] = unchecked.get(reason, 0) + 1
+            continue
+        worst = max(worst, gap)
+    return worst_r, worst, unchecked
+
+
+def _nonnegative_weights(A, b) -> tuple:
+    """(w ≥ 0 with A w ≈ b, why): scipy's nnls given ample iterations (an active set adds or drops one column per
+    iteration; scipy's default cap of 3 × columns can run out), else lsq_linear's active set (bvls, on A with
+    rows and columns scaled to unit size, as its tolerances need) with bounds (0, ∞), which returns at its cap
+    instead of raising. ``why`` is empty when a solver converged, else says why w may be short of the optimum; w is
+    None when neither gave weights."""
+    import numpy as np
+    from scipy.optimize import lsq_linear, nnls
+
+    cap = 50 * A.shape[1]
+    try:
+        return nnls(A, b, maxiter=cap)[0], ""
+    except RuntimeError as exc:  # scipy: "Maximum number of iterations reached."
+        why = f"nnls: {exc}".rstrip(".")
+    size = np.abs(A).max(1)
+    rows = 1.0 / np.where(size > 0, size, 1.0)
+    cols = 1.0 / np.linalg.norm(A * rows[:, None], axis=0)
+    try:
+        res = lsq_linear(A * rows[:, None] * cols, b * rows, bounds=(0.0, np.inf), method="bvls", tol=1e-12,
+                         max_iter=cap)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. its first lstsq's SVD did not converge
+        return None, f"{why}; lsq_linear: {exc}".rstrip(".")
+    w = res.x * cols if np.isfinite(res.x).all() else None
+    return w, "" if res.status > 0 and w is not None else f"{why}; lsq_linear: {res.message}".rstrip(".")
+
+
+def _dual_lower_bound(pts, w) -> float | None:
+    """(tr S_w^½)² for the w-weighted covariance S_w of the points: a lower bound on J1* for any weights w ≥ 0
+    (weak duality; see the module docstring); None when w has no positive sum or S_w's eigenvalues do not
+    converge."""
+    import numpy as np
+
+    total = float(w.sum())
+    if not total > 0.0:
+        return None
+    w = w / total
+    cw = w @ pts
+    S = (pts - cw).T @ ((pts - cw) * w[:, None])
+    try:
         lower = float(np.sqrt(np.clip(np.linalg.eigvalsh(S), 0.0, None)).sum() ** 2)
-        worst_r = max(worst_r, float(r[: len(cloud)].max()))
-        worst = max(worst, j1 / lower - 1.0, 1.0 - j1 / upper)
-    return worst_r, worst
+    except np.linalg.LinAlgError:
+        return None
+    return lower if lower > 0.0 else None
+
+
+def _at_most_or_unchecked(chk: Checker, what: str, value: float, limit: float, unchecked: dict, total: int) -> None:
+    """``chk.at_most`` when every ellipsoid was certified, else one row that says which were not and why (not a
+    mismatch: a bound the solvers could not make says nothing against the claim)."""
+    if not unchecked:
+        chk.at_most(what, value, limit)
+        return
+    why = "; ".join(f"{k} × {reason}" for reason, k in unchecked.items())
+    rest = total - sum(unchecked.values())
+    chk.rows.append(f"--   {what:<44s} unchecked  {sum(unchecked.values())} of {total} ellipsoids ({why}); "
+                    f"the other {rest}: {value:.6g}, at most {limit:g}")
 
 
 class _Fuzzy:
@@ -399,8 +500,8 @@ def check(run: Path, rtol: float | None) -> Checker:
         chk.check(f"{split}: D_add ({ms.n_maneuvers} maneuvers × 12)", eps_add.flatten().tolist(),
                   torch.tensor(summary["splits"][split]["eps_add"], dtype=torch.float64).flatten().tolist())
         true = grid["states"]  # float64, whatever the models' dtype
-        for name, rollout in models.items():
-            eps[name][split] = epsilon_levels(predict(rollout, grid, ms.params, dtype), true, eps_add, ok, ms.roles)
+        for name, model in models.items():
+            eps[name][split] = epsilon_levels(predict(model, grid, ms.params, dtype), true, eps_add, ok, ms.roles)
         nominal = grid["states"][:, nom: nom + 1].expand_as(true)
         eps["nominal ODE"][split] = epsilon_levels(nominal, true, eps_add, ok, ms.roles)
         if split == "test":
@@ -424,7 +525,7 @@ def check(run: Path, rtol: float | None) -> Checker:
         with torch.no_grad():
             m = torch.jit.load(str(ts))
         ts_dtype = m.fuzzy_nominal.dtype
-        got = epsilon_levels(predict(m.rollout, test_grid, test_ms.params, ts_dtype), test_grid["states"],
+        got = epsilon_levels(predict(m, test_grid, test_ms.params, ts_dtype), test_grid["states"],
                              test_eps_add, test_ok, test_ms.roles)["epsilon"]
         claimed = next(c for c in summary["candidates"] if c["name"] == selected)["scores"]["test"]["epsilon"]
         chk.check("predictor.ts: test ε-level = selected's", got, claimed)

@@ -61,5 +61,8 @@ def test_what_it_prints_agrees_with_the_run_files(executed):
     assert statuses == {c["name"]: c["status"] for c in summary["candidates"]}
     assert "every state inside its ellipsoid: True" in text
     steps = round(20.0 / summary["dt"])
-    assert f"predictor rollout: (1, {steps + 1}, 12)" in text
+    assert f"predictor rollout: (1, {steps + 1}, 15)" in text  # the 12 vehicle states and the 3 actuators
     assert re.search(r"inside the training envelope at \d+% of the steps", text)
+    # 0.15 rad commanded at 5 s, a fin lag of 0.1 s: 1 s later the rudder is there (1 − e^{−10} of the way)
+    assert float(re.search(r"^rudder 1 s after its command: (\S+) rad", text, re.M).group(1)) == pytest.approx(0.15,
+                                                                                                          abs=1e-3)

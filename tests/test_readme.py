@@ -80,7 +80,7 @@ def test_pipeline_and_predictor_snippets(in_tmp, capsys, tiny_run):
           " 'finite': bool(torch.isfinite(traj).all() and torch.isfinite(x).all()),"
           " 'same': float((x - traj[:, -1]).abs().max()), 'method': meta.get('model', '')}))",
         timeout=300)
-    assert report["traj"] == [4, 301, 12] and report["lo"] == [1, 3, 301, 12] and report["inside"] == [4, 300]
+    assert report["traj"] == [4, 301, 15] and report["lo"] == [1, 3, 301, 15] and report["inside"] == [4, 300]
     assert report["finite"] and "physics" in report["method"]
     # the .pt2 step program looped in Python and the TorchScript rollout: measured 0.0 on the float64 tiny config;
     # the bound leaves room for a float32 config, whose two graphs may order operations differently

@@ -1,23 +1,30 @@
-"""``neurofuzzy predict``: roll an exported fuzzy predictor out over a maneuver given as a table of controls.
+"""``neurofuzzy predict``: roll an exported fuzzy predictor out over a maneuver given as a table of commands.
 
     neurofuzzy predict RUN_DIR|PREDICTOR.ts CONTROLS.csv [--x0 NAME=VALUE,...] [--p NAME=VALUE,...]
                        [--alpha A,...] --out PRED.csv
 
 PREDICTOR.ts is the TorchScript predictor of ``neurofuzzy run`` or ``neurofuzzy export``; RUN_DIR a folder holding
 one as predictor.ts. CONTROLS.csv has a header row naming ``time`` (s, strictly increasing from 0) and one column
-per control of the predictor (for REMUS ``delta_r`` and ``delta_s`` in rad, or ``delta_r_deg`` and ``delta_s_deg``
-in degrees, and ``n`` in rpm), then one row per time. A row's controls hold until the next row's time (zero-order
-hold; the last row only ends the maneuver). The predictor steps Δτ = its ``dt``: its control over step k is the
-exact mean of the held controls over [kΔτ, (k+1)Δτ), and the horizon is T = floor(t_last / Δτ) steps.
+per control of the predictor: the **commands** an autopilot or a planner issues (for REMUS ``delta_r`` and
+``delta_s`` in rad, or ``delta_r_deg`` and ``delta_s_deg`` in degrees, and ``n`` in rpm), not the actuators'
+positions: the actuators (saturation, lags) are inside the model. Then one row per time. A row's commands hold
+until the next row's time (zero-order hold; the last row only ends the maneuver). A command beyond its actuator's
+saturation (|delta| > delta_max, |n| > n_max at p) is saturated as the vehicle saturates it, and flagged: a warning
+on stderr names the control, the first time and the number of model steps, and those rows are out of the
+envelope. The predictor steps Δτ = its ``dt``: its command over step k is the exact mean of the held (saturated)
+commands over [kΔτ, (k+1)Δτ), and the horizon is T = floor(t_last / Δτ) steps.
 
 x0 is zero except for the states given by --x0 (the predictor's ``state_names``; for REMUS x, y, z, phi, theta,
-psi, u, v, w, p, q, r: a vehicle at rest, u = 0, is most likely outside the training data); p is the nominal
-vector p0 except for the parameters given by --p.
+psi, u, v, w, p, q, r: a vehicle at rest, u = 0, is most likely outside the training data). The actuator states
+(actual_delta_r, actual_delta_s, actual_n) are given all three or none: without them the actuators start at the
+first command, saturated (a vehicle trimmed on it). p is the nominal vector p0 except for the parameters given by
+--p; a p outside the fuzzy support (where the model was identified) is computed and warned about on stderr.
 
-PRED.csv: ``time``, then every state of the rollout at p; with --alpha, ``<state>_lo_a<α>`` and ``<state>_hi_a<α>``
-for each level (the α-level tube of the fuzzy parameter vector: it does not depend on --p); then ``in_envelope``
-(1/0) when the predictor carries its training envelope: row k checks x_k with the control of step k, the last row
-x_T with the last step's control. A warning on stderr says when and in what the maneuver leaves the envelope.
+PRED.csv: ``time``, then every state of the rollout at p, the actuator states included; with --alpha,
+``<state>_lo_a<α>`` and ``<state>_hi_a<α>`` for each level (the α-level tube of the fuzzy parameter vector: it does
+not depend on --p); then ``in_envelope`` (1/0) when the predictor carries its training envelope: row k checks x_k
+with the command of step k, the last row x_T with the last step's command; 0 also where a command is saturated.
+A warning on stderr says when and in what the maneuver leaves the envelope.
 """
 
 from __future__ import annotations
@@ -61,9 +68,14 @@ def run(args: argparse.Namespace) -> int:
     t, held = _read_controls(args.controls, list(m.control_names))
     dt = float(m.dt)
     steps = _horizon(float(t[-1]), dt)
-    u = torch.as_tensor(_average_over_steps(t, held, dt, steps), dtype=x0.dtype).unsqueeze(0)  # (batch, time, control)
     with torch.no_grad():
-        names, columns = _prediction(m, x0, u, p, alphas)
+        limits = m.actuator_limits(p)[0].numpy()  # (control,)
+    u_steps, saturated = _saturate(t, held, limits, dt, steps)  # (time, control) each
+    _warn_saturation(m, t, held, limits, saturated, dt, steps)
+    _warn_support(m, p)
+    u = torch.as_tensor(u_steps, dtype=x0.dtype).unsqueeze(0)  # (batch, time, control)
+    with torch.no_grad():
+        names, columns = _prediction(m, x0, u, p, alphas, saturated)
     _write_table(out, names, columns)
     tube = f", α-tube at {', '.join(f'{a:g}' for a in alphas)}" if alphas else ""
     print(f"wrote {out}: {steps} steps of Δτ = {dt:g} s to t = {float(columns[0][-1]):g} s, "
@@ -72,12 +84,20 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _start(m, x0_text: str, p_text: str):
-    """x0 (batch, state): zeros but for --x0; p (batch, param): the nominal p0 but for --p; the predictor's dtype."""
+    """x0 (batch, state), or (batch, state − actuator) when --x0 names no actuator state: zeros but for --x0;
+    p (batch, param): the nominal p0 but for --p; the predictor's dtype."""
     import torch
 
     states, params = list(m.state_names), list(m.param_names)
-    x0 = torch.zeros(1, len(states), dtype=m.fuzzy_nominal.dtype)
-    for name, v in _assignments(x0_text, states, "--x0", "state").items():
+    actuators = list(m.actuator_state_names)
+    given = _assignments(x0_text, states, "--x0", "state")
+    named = [a for a in actuators if a in given]
+    if named and len(named) != len(actuators):
+        raise ValueError(f"--x0: give all of the actuator states {', '.join(actuators)} or none (then the "
+                         f"actuators start at the first command, saturated); got only {', '.join(named)}")
+    n = len(states) if named else len(states) - len(actuators)
+    x0 = torch.zeros(1, n, dtype=m.fuzzy_nominal.dtype)
+    for name, v in given.items():
         x0[0, states.index(name)] = v
     p = m.fuzzy_nominal.detach().clone().reshape(1, -1)
     for name, v in _assignments(p_text, params, "--p", "parameter").items():
@@ -85,8 +105,9 @@ def _start(m, x0_text: str, p_text: str):
     return x0, p
 
 
-def _prediction(m, x0, u, p, alphas: Sequence[float]):
-    """The output table's names and 1-D columns: time, the rollout, the α-tube, in_envelope (when there is one)."""
+def _prediction(m, x0, u, p, alphas: Sequence[float], saturated):
+    """The output table's names and 1-D columns: time, the rollout, the α-tube, in_envelope (when there is one);
+    ``saturated`` (time, control) the steps whose commands were saturated."""
     import numpy as np
     import torch
 
@@ -101,7 +122,7 @@ def _prediction(m, x0, u, p, alphas: Sequence[float]):
             for j, s in enumerate(states):
                 names += [f"{s}_lo_a{a:g}", f"{s}_hi_a{a:g}"]
                 columns += [lo[0, i, :, j].numpy(), hi[0, i, :, j].numpy()]
-    inside = _envelope_column(m, traj, u, columns[0], states + list(m.control_names))
+    inside = _envelope_column(m, traj, u, p, saturated, columns[0], states + list(m.control_names))
     if inside is not None:
         names.append("in_envelope")
         columns.append(inside.astype(np.int64))
@@ -141,6 +162,9 @@ def _load_predictor(text: str):
     if missing:
         raise ValueError(f"{path} is TorchScript but not a neurofuzzy fuzzy predictor (no {', '.join(missing)}); "
                          "give the predictor.ts of 'neurofuzzy run' or 'neurofuzzy export'")
+    if int(getattr(m, "format_version", 1)) < 2 or not hasattr(m, "actuator_limits"):
+        raise ValueError(f"{path} is a predictor of format 1, which takes the actuators' positions, not the "
+                         "commands that predict reads; run `neurofuzzy run` again for a predictor of the commands")
     return m
 
 
@@ -264,20 +288,14 @@ def _check_time(path: str, t, lines: Sequence[int]) -> None:
 
 
 def _check_control(path: str, name: str, v, degrees: bool, lines: Sequence[int]) -> None:
-    """Unit checks: an angle in a rad column above ANGLE_LIMIT_RAD, a propeller speed beyond its saturation."""
+    """The unit check: an angle in a rad column above ANGLE_LIMIT_RAD is taken for degrees. (A command beyond its
+    saturation is no error: the model saturates it, and predict warns.)"""
     import numpy as np
-
-    from neurofuzzy.dynamics.coefficients import REMUS100_DEFAULTS
 
     if _is_angle(name) and not degrees and bool((np.abs(v) > ANGLE_LIMIT_RAD).any()):
         k = int(np.argmax(np.abs(v) > ANGLE_LIMIT_RAD))
         raise ValueError(f"{path}, line {lines[k]}: {name} = {v[k]:g} rad looks like degrees (|{name}| > "
                          f"{ANGLE_LIMIT_RAD:g} rad); name the column {name}_deg for degrees")
-    n_max = REMUS100_DEFAULTS["n_max"]
-    if name == "n" and bool((np.abs(v) > n_max).any()):
-        k = int(np.argmax(np.abs(v) > n_max))
-        raise ValueError(f"{path}, line {lines[k]}: n = {v[k]:g} rpm is outside [-{n_max:g}, {n_max:g}] rpm "
-                         "(the propeller's saturation)")
 
 
 def _horizon(t_last: float, dt: float) -> int:
@@ -303,22 +321,69 @@ def _average_over_steps(t, u, dt: float, steps: int):
     return np.diff(integral, axis=0) / dt
 
 
-def _envelope_column(m, traj, u, time, names: Sequence[str]):
-    """(time + 1,) bool of in_envelope, or None when the predictor carries no envelope; warns on stderr."""
+def _saturate(t, held, limits, dt: float, steps: int):
+    """The commands as the vehicle takes them: each held row saturated (clip to ±limits), then averaged over each
+    model step (and clipped again: the mean of clipped values is inside, up to rounding); with the steps where a
+    held command lies beyond its saturation for any part of the step. -> (steps, control) float and bool."""
+    import numpy as np
+
+    beyond = np.abs(held) > limits  # (rows, control); the last row only ends the maneuver
+    u = np.clip(_average_over_steps(t, np.clip(held, -limits, limits), dt, steps), -limits, limits)
+    return u, _average_over_steps(t, beyond.astype(np.float64), dt, steps) > 0
+
+
+UNITS = {"delta_r": "rad", "delta_s": "rad", "n": "rpm"}
+
+
+def _warn_saturation(m, t, held, limits, saturated, dt: float, steps: int) -> None:
+    """One warning line per command that lies beyond its saturation within the horizon."""
+    import numpy as np
+
+    held_rows = t[:-1] < steps * dt - STEP_TOLERANCE * dt  # (rows - 1,): rows that hold within the horizon
+    for j, name in enumerate(m.control_names):
+        bad = held_rows & (np.abs(held[:-1, j]) > limits[j])
+        if not bad.any():
+            continue
+        unit = f" {UNITS[name]}" if name in UNITS else ""
+        first = int(np.argmax(bad))
+        worst = float(held[:-1, j][bad][np.argmax(np.abs(held[:-1, j][bad]))])
+        print(f"neurofuzzy predict: warning: the command {name} lies beyond its saturation ±{limits[j]:g}{unit} "
+              f"from t = {t[first]:g} s ({int(saturated[:, j].sum())} of {steps} model steps, at most {worst:g}"
+              f"{unit}); the model saturates it as the vehicle does", file=sys.stderr)
+
+
+def _warn_support(m, p) -> None:
+    """A warning line when p lies outside the fuzzy support (computed all the same)."""
+    if not hasattr(m, "support_violations"):
+        return
+    out = m.support_violations(p)[0].tolist()  # (param,)
+    if not any(out):
+        return
+    lo, hi = m.fuzzy_lower.tolist(), m.fuzzy_upper.tolist()
+    which = ", ".join(f"{n} = {float(p[0, i]):g} (support [{lo[i]:g}, {hi[i]:g}])"
+                      for i, n in enumerate(m.param_names) if out[i])
+    print(f"neurofuzzy predict: warning: p lies outside the fuzzy support the model was identified on: {which}; "
+          "the prediction extrapolates", file=sys.stderr)
+
+
+def _envelope_column(m, traj, u, p, saturated, time, names: Sequence[str]):
+    """(time + 1,) bool of in_envelope (0 also where a command was saturated), or None when the predictor carries
+    no envelope; warns on stderr."""
+    import numpy as np
     import torch
 
     if not hasattr(m, "in_envelope") or not bool(getattr(m, "has_envelope", True)):
         print("neurofuzzy predict: note: the predictor carries no training envelope; no in_envelope column",
               file=sys.stderr)
         return None
-    u_rows = torch.cat([u, u[:, -1:]], dim=1)  # (batch, time + 1, control): the last state with the last control
-    inside = m.in_envelope(traj, u_rows)[0].numpy()  # (time + 1,)
+    u_rows = torch.cat([u, u[:, -1:]], dim=1)  # (batch, time + 1, control): the last state with the last command
+    sat_rows = np.concatenate([saturated, saturated[-1:]]).any(axis=1)  # (time + 1,)
+    inside = m.in_envelope(traj, u_rows, 0.0, p)[0].numpy() & ~sat_rows  # (time + 1,)
     if not inside.all():
         first = int((~inside).argmax())
-        which = ""
-        if hasattr(m, "envelope_violations"):
-            out = m.envelope_violations(traj, u_rows)[0].any(dim=0).tolist()  # (state + control,)
-            which = "; out of range: " + ", ".join(n for n, o in zip(names, out) if o)
+        out = m.envelope_violations(traj, u_rows, 0.0, p)[0].any(dim=0).numpy()  # (state + control,)
+        out[len(names) - saturated.shape[1]:] |= saturated.any(axis=0)
+        which = "; out of range: " + ", ".join(n for n, o in zip(names, out.tolist()) if o)
         print(f"neurofuzzy predict: warning: the maneuver leaves the training envelope at t = {time[first]:g} s "
               f"({int((~inside).sum())} of {len(inside)} time points{which})", file=sys.stderr)
     return inside

@@ -7,7 +7,10 @@
 Every maneuver of the :class:`~neurofuzzy.dynamics.library.ManeuverBatch` is simulated with every row of ``params``
 (M · W vehicles, ``chunk`` maneuvers per batched ``simulate`` call so that memory stays bounded). Only every
 ``store_every`` seconds is kept: the states sampled there, the actual actuator values *averaged* over each stored
-interval (what a model holding its controls over that interval sees) and the commands sampled at its start.
+interval (the simulator's, kept for checks: no model reads them) and the commands averaged over it (the commands
+are zero-order held at the simulation's steps; the mean is what a model holding one command over the interval
+takes, and equals the command where it is constant over the interval, as every closed-loop law's is when it samples
+at ``law_period`` = the interval).
 
 Shape:
     t (time,)  states (maneuver, vector, time, state)  actuators, commands (maneuver, vector, time - 1, control)
@@ -88,23 +91,26 @@ class ManeuverSet:
                 f"vectors, {self.t.shape[0] - 1} steps of {float(self.t[1] - self.t[0]):g} s"
                 + (f", {bad} failed" if bad else ""))
 
-    def on_model_grid(self, dt: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(t, states, actuators) every ``dt`` seconds (a multiple of the stored step): the states sampled there,
-        the actuators averaged over each ``dt``.  Shape: (time,), (maneuver, vector, time, state),
-        (maneuver, vector, time - 1, control)."""
+    def on_model_grid(self, dt: float, field: str = "commands") -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(t, states, controls) every ``dt`` seconds (a multiple of the stored step): the states sampled there,
+        the ``field`` ("commands", the models' input, or "actuators") averaged over each ``dt``.
+        Shape: (time,), (maneuver, vector, time, state), (maneuver, vector, time - 1, control)."""
+        if field not in ("commands", "actuators"):
+            raise ValueError(f"field must be 'commands' or 'actuators', got {field!r}")
         k = int(round(dt / float(self.t[1] - self.t[0])))
         n = (self.t.shape[0] - 1) // k
-        act = self.actuators[:, :, : n * k].reshape(*self.actuators.shape[:2], n, k, 3).mean(3)
-        return self.t[: n * k + 1: k].clone(), self.states[:, :, : n * k + 1: k], act
+        v = getattr(self, field)
+        mean = v[:, :, : n * k].reshape(*v.shape[:2], n, k, 3).mean(3)
+        return self.t[: n * k + 1: k].clone(), self.states[:, :, : n * k + 1: k], mean
 
     def trajectory_data(self, dtype: torch.dtype = torch.float64):
-        """The trajectories as :class:`neurofuzzy.tms.TrajectoryData`, rows maneuver-major (m · W + w); failed
-        trajectories are kept (check :attr:`ok`)."""
+        """The trajectories as :class:`neurofuzzy.tms.TrajectoryData` (controls: the commands), rows
+        maneuver-major (m · W + w); failed trajectories are kept (check :attr:`ok`)."""
         from neurofuzzy.tms.data import TrajectoryData
 
         M, W = self.n_maneuvers, self.n_vectors
         return TrajectoryData(t=self.t.to(dtype), states=self.states.reshape(M * W, *self.states.shape[2:]).to(dtype),
-                              controls=self.actuators.reshape(M * W, *self.actuators.shape[2:]).to(dtype),
+                              controls=self.commands.reshape(M * W, *self.commands.shape[2:]).to(dtype),
                               params=self.params.repeat(M, 1).to(dtype),
                               param_names=tuple(self.fuzzy["names"]))
 
@@ -133,14 +139,14 @@ def load_maneuver_set(path: str | os.PathLike) -> ManeuverSet:
 
 
 def _store(traj, M: int, W: int, k: int) -> tuple[torch.Tensor, ...]:
-    """Sample states every k steps, average actuators over each k-step interval, sample the commands."""
+    """Sample states every k steps, average the actuators and the commands over each k-step interval."""
     n = (traj.states.shape[1] - 1) // k
     states = traj.states[:, : n * k + 1: k]
     act = traj.actuators[:, : n * k + 1]
     # the actuators move between samples: the trapezoidal mean over each simulator step, then over k steps
     mid = 0.5 * (act[:, 1:] + act[:, :-1])
     act = mid.reshape(mid.shape[0], n, k, 3).mean(2)
-    cmd = traj.commands[:, : n * k: k]
+    cmd = traj.commands[:, : n * k].reshape(traj.commands.shape[0], n, k, 3).mean(2)  # held over each sim step
     return (states.reshape(M, W, n + 1, 12), act.reshape(M, W, n, 3), cmd.reshape(M, W, n, 3),
             traj.status.reshape(M, W).to(torch.int8))
 
@@ -148,13 +154,15 @@ def _store(traj, M: int, W: int, k: int) -> tuple[torch.Tensor, ...]:
 def simulate_maneuver_set(vehicle: Any, fuzzy: Any, params: torch.Tensor, batch: Any, *, roles: tuple[str, ...],
                           nominal_index: int | None, store_every: float = 0.1, method: str = "rk4",
                           dtype: torch.dtype = torch.float64, chunk: int = 8, progress: bool = False,
-                          map_chunks: Callable | None = None) -> ManeuverSet:
+                          map_chunks: Callable | None = None, law_period: float | None = None) -> ManeuverSet:
     """Simulate every maneuver of ``batch`` with every parameter vector (rows of ``params``, named by
     ``fuzzy.names``); see the module docstring. ``vehicle`` is the base vehicle.
 
     The maneuvers are flown ``chunk`` at a time (one batched ``simulate`` call of chunk × W vehicles each);
     ``map_chunks(fn, starts)`` (default: in turn, here) may compute the chunks elsewhere, e.g. on the ranks of a
-    torchrun launch (:meth:`neurofuzzy.pipeline.executor.TorchrunExecutor.map`), with the same result."""
+    torchrun launch (:meth:`neurofuzzy.pipeline.executor.TorchrunExecutor.map`), with the same result.
+    ``law_period`` (s): the closed-loop maneuvers' laws sample the state every ``law_period`` seconds
+    (:meth:`~neurofuzzy.dynamics.library.ManeuverBatch.law`); ``None``: at every simulation step."""
     from neurofuzzy.dynamics import simulate
     from neurofuzzy.utils import Progress
 
@@ -172,7 +180,7 @@ def simulate_maneuver_set(vehicle: Any, fuzzy: Any, params: torch.Tensor, batch:
             m = len(sub)
             rows = params.repeat(m, 1)  # (m · W, param), maneuver-major
             veh = vehicle.with_overrides(**{nm: rows[:, i].to(torch.float64) for i, nm in enumerate(names)})
-            traj = simulate(veh, sub.x0_rows(W).to(dtype), sub.law(W), t.to(dtype), method=method, dtype=dtype)
+            traj = simulate(veh, sub.x0_rows(W).to(dtype), sub.law(W, law_period), t.to(dtype), method=method, dtype=dtype)
             bar.update(m)
             return _store(traj, m, W, k)
 
@@ -187,4 +195,5 @@ def simulate_maneuver_set(vehicle: Any, fuzzy: Any, params: torch.Tensor, batch:
                                                  "upper": list(map(float, fuzzy.upper))},
                        vehicle=vehicle.to_dict(), maneuvers=batch.to_dict(), roles=roles,
                        nominal_index=nominal_index, info={"simulate_wall_s": round(time.perf_counter() - start, 3),
-                                                          "simulation_step": h, "method": method})
+                                                          "simulation_step": h, "method": method,
+                                                          "law_period": law_period})

@@ -480,9 +480,19 @@ class ManeuverBatch:
         """Each maneuver's x0 repeated for ``repeat`` vehicles, maneuver-major.  Shape: (M * repeat, 12)."""
         return self.x0.repeat_interleave(_check_repeat(repeat), 0)
 
-    def law(self, repeat: int) -> Callable[[float, torch.Tensor, torch.Tensor], torch.Tensor]:
-        """A batched control law for ``simulate`` over M * repeat rows (row = m * repeat + w); fresh memory."""
-        return _BatchLaw(self, _check_repeat(repeat))
+    def law(self, repeat: int, period: float | None = None) -> Callable[[float, torch.Tensor, torch.Tensor],
+                                                                        torch.Tensor]:
+        """A batched control law for ``simulate`` over M * repeat rows (row = m * repeat + w); fresh memory.
+
+        ``period`` (s, a multiple of the grid's step): the closed-loop kinds sample the state and update their
+        commands only every ``period`` seconds and hold them in between (a digital autopilot; a model with that
+        step flies the same law exactly); ``None``: at every call."""
+        return _BatchLaw(self, _check_repeat(repeat), period)
+
+    @property
+    def closed_loop(self) -> tuple[bool, ...]:
+        """Per maneuver: its commands come from a control law that reads the state (not a schedule)."""
+        return tuple(KINDS[k].law is not None for k in self.kinds)
 
     def subset(self, index) -> "ManeuverBatch":
         """The maneuvers at ``index`` (an int, a slice, a sequence of ints or a bool mask), in that order."""
@@ -518,10 +528,21 @@ class _BatchLaw:
     """``law(t, x, actuators) -> commands`` for M * repeat rows: one gather of the open-loop schedules, then each
     closed-loop kind on its rows (a Python loop over kinds, not rows)."""
 
-    def __init__(self, batch: ManeuverBatch, repeat: int):
+    def __init__(self, batch: ManeuverBatch, repeat: int, period: float | None = None):
         t, M = batch.t, len(batch)
         self.t_list, self.Q = t.tolist(), M * repeat
         self.tol = 1e-3 * float((t[1:] - t[:-1]).min())  # a call this close below t_k is at t_k (float32 grids)
+        self.every = 1
+        if period is not None:
+            h = float(t[1] - t[0])
+            every = round(float(period) / h)
+            if not float(period) > 0 or every < 1 or abs(every * h - float(period)) > 1e-6 * float(period) or \
+                    float((t[1:] - t[:-1] - h).abs().max()) > 1e-9 * h:
+                raise ValueError(f"period must be a positive multiple of the time grid's (uniform) step {h:g} s, "
+                                 f"got {period!r}")
+            self.every = int(every)
+        self.held: dict[int, torch.Tensor] = {}  # group -> its commands since the last sample (period > step)
+        self.held_at = -1
         tau = t - t[0]
         self.schedule = torch.zeros(t.numel(), M, 3, dtype=F64)  # (time, M, control); 0 for closed-loop kinds
         for m, kind in enumerate(batch.kinds):
@@ -543,8 +564,13 @@ class _BatchLaw:
                              f"{tuple(x.shape)}")
         k = max(bisect.bisect_right(self.t_list, float(t) + self.tol) - 1, 0)
         out = self.schedule[k].to(x.dtype).index_select(0, self.index)  # (batch, control)
-        for rows, group_law in self.groups:
-            out[rows] = group_law(k, x[rows])
+        sample = k - k % self.every  # the closed-loop kinds' last sampling step
+        fresh = self.every == 1 or sample != self.held_at or k == 0
+        for i, (rows, group_law) in enumerate(self.groups):
+            if fresh or self.held[i].dtype != x.dtype:
+                self.held[i] = group_law(sample, x[rows])
+            out[rows] = self.held[i]
+        self.held_at = sample
         return out
 
 

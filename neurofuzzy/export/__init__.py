@@ -1,6 +1,7 @@
 """Exported predictors: one writer pair and one loader for every producer, both file kinds.
 
     predictor = FuzzyPredictor(model, fuzzy_lower=..., state_names=..., ...)   # or FuzzyPredictor.from_metadata
+    predictor.rollout(x0, u, p)     # u: the commands; x0: 12 vehicle states or all 15 (the actuators included)
     save_torchscript(predictor, "predictor.ts")             # torch.jit.load works without neurofuzzy
     save_program(predictor, "predictor.pt2", method="step")  # torch.export program of one model step
     save_predictor(predictor, "predictor.ts", "predictor.pt2")   # the two above, both files or neither

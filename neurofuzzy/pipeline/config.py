@@ -68,8 +68,9 @@ class LibraryConfig:
                "vertices the validation and test maneuvers", "unit": ""})
     vector_seed: int = field(default=7, metadata={"doc": "seed of the holdout_vectors draws", "unit": ""})
     store_every: float = field(default=0.1, metadata={
-        "doc": "a state is kept every store_every seconds, the actuators averaged over each interval (a multiple "
-               "of simulation.step; tms.dt must be a multiple of it)", "unit": "s"})
+        "doc": "a state is kept every store_every seconds, the commands (and, for checks, the simulator's "
+               "actuators) averaged over each interval (a multiple of simulation.step; tms.dt must be a multiple "
+               "of it); the closed-loop maneuvers' laws sample the state every tms.dt", "unit": "s"})
     chunk: int = field(default=8, metadata={
         "doc": "maneuvers flown in one batched simulator call (chunk × Q vehicles at once: memory against speed); "
                "also the share of work one torchrun rank takes at a time", "unit": ""})
@@ -160,10 +161,15 @@ class TMSConfig:
         "doc": "how the premises' centres and widths start for C > 1: kmeans, fcm (fuzzy c-means) or "
                "subtractive clustering of the scheduling variables", "unit": ""})
     baselines: tuple[str, ...] = field(default=BASELINES, metadata={
-        "doc": "baselines scored beside the candidates (the nominal ODE and the secant physics always are): arx "
-               "(increments linear in x, u, p) and mlp (a tanh network of the selected candidate's size)",
+        "doc": "baselines scored beside the candidates (the nominal ODE and the secant physics always are), each "
+               "driven by the commands through the actuators' lags and tuned on the validation split: arx "
+               "(increments linear in the states, actuators, p and physical products; features, frame and ridge "
+               "chosen on validation) and mlp (a tanh network of the body-velocity increments with the kinematics "
+               "integrated; width and checkpoint chosen on validation)",
         "unit": ""})
-    mlp_epochs: int = field(default=60, metadata={"doc": "training epochs of the mlp baseline", "unit": ""})
+    mlp_epochs: int = field(default=60, metadata={
+        "doc": "rollout-training epochs of the mlp baseline after its one-step warm start (windows of growing "
+               "horizon; the best validated checkpoint is kept)", "unit": ""})
     polish_epochs: int = field(default=30, metadata={
         "doc": "epochs of the eq. 7 polish (Adam on rollout windows, loss fit + polish_lam · tube excess), run "
                "only when a candidate's training ε-level is above ε* after least squares (0: never)",

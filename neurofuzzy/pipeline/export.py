@@ -1,10 +1,13 @@
 """Stage 5, ``export``: the selected model as ``predictor.ts`` (TorchScript) and ``predictor.pt2`` (``torch.export``
 of one step), each carrying its envelope, and ``selected.pt`` (its weights, result and metadata, for re-export).
 
-The envelope is the range of the training data: every state and actuator value the identification data visited
-(min and max over the ok training trajectories). x, y, z and ψ are left unbounded (±inf): the model is invariant in
-them by construction (they enter only through the kinematics), so a vehicle elsewhere or heading elsewhere is not
-outside what it knows.
+The model takes the commands [δ_r, δ_s, n] and carries its actuators (saturation and lags) in its state: the
+predictor's 15 states are the vehicle's 12 and the 3 actuator positions (``neurofuzzy.tms.actuators``). The envelope
+is the range of the training data in those terms (min and max over the ok training trajectories): every vehicle
+state it visited, the actuator positions the model's own actuators take along the training commands, and the
+training **commands** (the model's input, as the data records them: their mean over each model step). x, y, z and ψ
+are left unbounded (±inf): the model is invariant in them by construction (they enter only through the kinematics),
+so a vehicle elsewhere or heading elsewhere is not outside what it knows.
 
 Before anything is written, the selected model is rebuilt from the weights in its checkpoint
 (``checkpoints/candidate_C<rules>.pt``) and rolled out again on the test split: its ε-level there (the figure the
@@ -22,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from neurofuzzy.dynamics import CONTROL_NAMES, STATE_NAMES
+from neurofuzzy.tms.actuators import MODEL_STATE_NAMES
 from neurofuzzy.pipeline.context import RunContext
 from neurofuzzy.pipeline.simulate import Datasets
 from neurofuzzy.tms.model_space import ModelSpaceResult
@@ -41,10 +45,15 @@ class ExportedPredictor:
     files: tuple[str, ...]  # relative to the run folder
 
 
-def training_envelope(split) -> dict[str, list[float]]:
-    """State and control ranges of the ok training trajectories (``FuzzyPredictor``'s ``envelope`` argument)."""
+def training_envelope(split, actuators: Any, dt: float) -> dict[str, list[float]]:
+    """Ranges of the ok training trajectories (``FuzzyPredictor``'s ``envelope`` argument): the 12 vehicle states,
+    the 3 actuator positions of the model's ``actuators`` (:class:`~neurofuzzy.tms.actuators.ActuatorLags`) along
+    the recorded commands from the first one (:func:`~neurofuzzy.tms.flight.model_tracks`), and the commands."""
+    from neurofuzzy.tms.flight import model_tracks
+
     ok = split.ok
-    x, u = split.data.states[ok], split.data.controls[ok]
+    x = model_tracks(actuators, split.data, dt)[0][ok]  # (batch, time, 15)
+    u = split.data.controls[ok]  # (batch, time - 1, control): the commands
     lo, hi = x.amin(dim=(0, 1)), x.amax(dim=(0, 1))
     for s in INVARIANT_STATES:
         i = STATE_NAMES.index(s)
@@ -70,7 +79,7 @@ def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
     model = PhysicsFuzzyModel.from_payload(ck["model"]).eval()
     dtype = getattr(torch, cfg.tms.dtype)
     split = REPORTING
-    got, want = score_model(model.rollout, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
+    got, want = score_model(model, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
     # the same rollout of the same weights in the same dtype and chunks gives the same bits (measured: equal to the
     # last bit on the default run); 1e-6 leaves room only for a different thread count between the scoring and this
     # check, far below what an edit does (+0.05 on the consequents: test ε 0.0078 -> 0.88 there)
@@ -82,6 +91,7 @@ def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
 
 
 def make_predictor(ctx: RunContext, data: Datasets, space: ModelSpaceResult, model: Any = None) -> Any:
+    """The selected model's predictor: the commands in, the 15 model states out, the training envelope."""
     from neurofuzzy.export import FuzzyPredictor
 
     cfg, result = ctx.config, space.selected
@@ -90,14 +100,13 @@ def make_predictor(ctx: RunContext, data: Datasets, space: ModelSpaceResult, mod
     scores = {k: v.epsilon for k, v in result.scores.items()}
     return FuzzyPredictor(
         model, fuzzy_lower=fz["lower"], fuzzy_nominal=fz["nominal"], fuzzy_upper=fz["upper"],
-        state_names=STATE_NAMES, control_names=CONTROL_NAMES, param_names=fz["names"], dt=cfg.tms.dt,
+        state_names=MODEL_STATE_NAMES, control_names=CONTROL_NAMES, param_names=fz["names"], dt=cfg.tms.dt,
         epsilon_level=scores.get("test", float("nan")), epsilon_star=cfg.tms.epsilon_star, rules=result.rules,
-        envelope=training_envelope(data.splits.train),
+        envelope=training_envelope(data.splits.train, model.actuators, cfg.tms.dt),
         extra_metadata={"vehicle": data.train.vehicle.get("name", ""),
-                        "controls": "actual actuator values [delta_r (rad), delta_s (rad), n (rpm)], averaged over "
-                                    "each model step",
                         "model": "physics-structured fuzzy model (neurofuzzy.tms.physics_model): RK4 of the nominal "
-                                 "physics with the fuzzy parameters' secants and TSK gains",
+                                 "physics with the fuzzy parameters' secants and TSK gains, the actuators' "
+                                 "saturation and lags in front of it",
                         "epsilon_levels": scores, "epsilon_level_split": "test",
                         "envelope_config": cfg.envelope.to_dict(),
                         "invariant_states": list(INVARIANT_STATES)}).eval()
@@ -118,7 +127,7 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ExportedPre
     save_checkpoint(ctx.path("selected"),
                     {**model.checkpoint_payload(), "result": result.to_json(),
                      "predictor_metadata": predictor.metadata(),
-                     "envelope": training_envelope(data.splits.train)}, kind=SELECTED_KIND,
+                     "envelope": predictor.metadata()["envelope"]}, kind=SELECTED_KIND,
                     fingerprint=ctx.config.fingerprint())
     ctx.say(f"  wrote predictor.ts and predictor.pt2 (one step of {ctx.config.tms.dt:g} s) for {result.name}")
     return ExportedPredictor(predictor=predictor, files=("predictor.ts", "predictor.pt2", "selected.pt"))

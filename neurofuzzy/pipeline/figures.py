@@ -79,8 +79,8 @@ def _finite(v) -> float:
 
 
 def open_loop_maneuver(split) -> int:
-    """The first open-loop maneuver of the split (0 if none): its actuators do not depend on p, so the model's
-    α-level tube driven by one actuator sequence is comparable with the inclusion's spread."""
+    """The first open-loop maneuver of the split (0 if none): its commands do not depend on p, so the model's
+    α-level tube driven by one command sequence is comparable with the inclusion's spread."""
     from neurofuzzy.dynamics.library import KINDS
 
     return next((i for i, k in enumerate(split.kinds) if KINDS[k].law is None), 0)

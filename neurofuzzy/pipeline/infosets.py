@@ -8,6 +8,7 @@ import torch
 from neurofuzzy.pipeline.context import RunContext
 from neurofuzzy.pipeline.files import read_json, write_json
 from neurofuzzy.pipeline.simulate import Datasets
+from neurofuzzy.tms.flight import fly
 from neurofuzzy.tms.infoset_agreement import InfosetAgreement, infoset_agreement
 from neurofuzzy.tms.model_space import ModelSpaceResult
 
@@ -22,9 +23,9 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> InfosetAgre
     if model is not None:
         split = data.splits.test
         d, dtype = split.data, model.z_mean.dtype
-        pred = space.test_predictions.get(space.selected.name)  # from the scoring; a resumed run rolls out again
+        pred = space.test_predictions.get(space.selected.name)  # from the scoring; a resumed run flies again
         if pred is None:
-            pred = model.rollout(d.states[:, 0].to(dtype), d.controls.to(dtype), d.params.to(dtype))
+            pred = fly(model, split, dtype=dtype)[..., :12]
         every = max(1, int(round(1.0 / cfg.tms.dt)))
         result = infoset_agreement(split, pred.to(d.states.dtype), every_steps=every,
                                    epsilon_star=cfg.tms.epsilon_star)

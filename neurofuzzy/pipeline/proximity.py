@@ -5,8 +5,8 @@ On one test maneuver (the one where the selected model's ε-level is worst), the
 
     r(p) = max_τ (x̂(τ; p) − x(τ; p))ᵀ D_add⁻¹ (x̂(τ; p) − x(τ; p)),
 
-x the vehicle simulated at p (the physics, as for the data) and x̂ the model rolled out from the same x(0) under the
-same actuator values; D_add is the maneuver's. Ẽ = r(p̃) is computed by
+x the vehicle simulated at p (the physics, as for the data) and x̂ the model flown from the same x(0) by the same
+commands (a closed-loop maneuver by its own law around the model); D_add is the maneuver's. Ẽ = r(p̃) is computed by
 :func:`neurofuzzy.tms.proximity.proximity_by_extension`: every α-cut box is searched (its grid of
 ``tms.proximity_points`` per parameter — 2: the vertices; 3: also the centre and the edge and face midpoints — then
 ``tms.proximity_refine`` rounds of a compass search for the sup and the inf), each search stage one batched
@@ -68,6 +68,8 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
     from neurofuzzy.data.maneuver_set import simulate_maneuver_set
     from neurofuzzy.data.simulate import build_fuzzy, build_vehicle
     from neurofuzzy.dynamics.library import ManeuverBatch
+    from neurofuzzy.tms.data import TrajectoryData
+    from neurofuzzy.tms.flight import fly_data
 
     cfg, sel, model = ctx.config, space.selected, space.selected_model
     if sel is None:
@@ -86,10 +88,13 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
     def distance(P: torch.Tensor) -> torch.Tensor:
         ms = simulate_maneuver_set(vehicle, fuzzy, P, batch, roles=("search",) * P.shape[0], nominal_index=None,
                                    store_every=cfg.library.store_every, method=cfg.simulation.simulation.method,
-                                   dtype=getattr(torch, cfg.simulation.simulation.dtype), chunk=1)
-        _, true, act = ms.on_model_grid(cfg.tms.dt)
-        true, act = true[0], act[0]  # one maneuver: (vector, time + 1, 12), (vector, time, 3)
-        pred = model.rollout(true[:, 0].to(dtype), act.to(dtype), P.to(dtype)).to(torch.float64)
+                                   dtype=getattr(torch, cfg.simulation.simulation.dtype), chunk=1,
+                                   law_period=cfg.tms.dt)
+        t, true, cmd = ms.on_model_grid(cfg.tms.dt)
+        true, cmd = true[0], cmd[0]  # one maneuver: (vector, time + 1, 12), (vector, time, 3) commands
+        data = TrajectoryData(t=t, states=true, controls=cmd, params=P.to(torch.float64))
+        # from the commands; a closed-loop maneuver with its law around the model
+        pred = fly_data(model, data, ms.maneuvers, P.shape[0], dtype=dtype)[..., :12].to(torch.float64)
         r = ((pred - true.to(torch.float64)).square() / eps_add).sum(-1).amax(1)
         r = torch.where(ms.ok[0], r, torch.full_like(r, math.inf))  # a vehicle that failed: no proximity
         calls.append((P.clone(), r.clone()))

@@ -51,8 +51,9 @@ SELECTION_RULE = ("Candidates are ordered by complexity (rules, then parameters)
                   "test maneuvers (a third seed, never used to fit or select) is the figure reported for it.")
 
 EPSILON_TEXT = ("ε-level s = max over maneuvers, parameter vectors and times of (x̂ − x)ᵀ D_add⁻¹ (x̂ − x): x the "
-                "simulated vehicle, x̂ the model rolled out from the same x(0) under the same actuator values and the "
-                "same p; every true state lies in the tube E(x̂, s·D_add) around the prediction. D_add = "
+                "simulated vehicle, x̂ the model flown from the same x(0) by the same commands and the same p (an "
+                "open-loop maneuver replays its commands, a closed-loop one is flown by its own control law reading "
+                "the model's predicted state); every true state lies in the tube E(x̂, s·D_add) around the prediction. D_add = "
                 "diag(max((k·d_i)², floor)) per maneuver, d_i the inclusion's largest deviation from its nominal "
                 "trajectory in state i (or the [tube] tolerances).")
 
@@ -61,7 +62,8 @@ EPSILON_TEXT = ("ε-level s = max over maneuvers, parameter vectors and times of
 GLOSSARY: tuple[tuple[str, str], ...] = (
     ("ε-level s", "dimensionless. For one model on one split, s = max over maneuvers m, parameter vectors w and "
      "model times τ of q = (x̂ − x)ᵀ D_add⁻¹ (x̂ − x), x the simulated vehicle (failed trajectories left out) and x̂ "
-     "the model rolled out from the same x(0) under the same actuator values and the same p. Every true state lies in "
+     "the model flown from the same x(0) by the same commands and the same p (its actuators inside it; a closed-loop "
+     "maneuver flown by its own control law reading the model's state). Every true state lies in "
      "the tube E(x̂, s·D_add) around the prediction; on state i alone the error is at most √(s·ε_add,i) in that "
      "state's unit (m, rad, m/s, rad/s). s = 1: the worst state is on the surface of the D_add ellipsoid."),
     ("why ε train can be above ε held-out", "the training split holds every vertex of the support (each "
@@ -119,10 +121,11 @@ GLOSSARY: tuple[tuple[str, str], ...] = (
     ("envelope and in_envelope", "`[envelope]` is where the identification maneuvers are drawn from: rudder "
      "|δ_r| ≤ `rudder_deg` and stern plane |δ_s| ≤ `stern_deg` (degrees), propeller n in `rpm` (rpm), initial "
      "depth z0 in `depth` (m) and surge speed u0 in `speed` (m/s). The exported predictor carries the range "
-     "[lo, hi] of every state and actuator value that the ok training trajectories visited (x, y, z and ψ "
-     "unbounded: the model is invariant in them); `in_envelope(x, u, margin)` is true at a time step when every "
-     "state and control lies in [lo − margin·(hi − lo), hi + margin·(hi − lo)], and `neurofuzzy predict` writes "
-     "it as a column and warns where a maneuver leaves it."),
+     "[lo, hi] of every state (its actuator positions included) and command that the ok training trajectories "
+     "visited (x, y, z and ψ unbounded: the model is invariant in them); `in_envelope(x, u, margin)` is true at a "
+     "time step when every state and command lies in [lo − margin·(hi − lo), hi + margin·(hi − lo)] and no command "
+     "is beyond its actuator's saturation, and `neurofuzzy predict` writes it as a column and warns where a "
+     "maneuver leaves it."),
 )
 
 
@@ -301,8 +304,8 @@ def report_markdown(summary: dict) -> str:
               "random draws of p (the inclusion); the shaded bands are the selected model's α-level tube (its "
               "rollouts at the centre and corners of each α-cut box of p̃); the dotted lines bound the tube "
               "E(x̂(τ; p0), ε*·D_add) around the model's nominal prediction. The maneuver drawn is open loop (its "
-              "actuators do not depend on p; under a closed-loop law each vehicle has its own actuator history, "
-              "which the scoring uses row by row). A band may leave the dotted tube: "
+              "commands do not depend on p; under a closed-loop law each vehicle has its own command history, "
+              "which the scoring flies row by row with the law around the model). A band may leave the dotted tube: "
               "the tube is a joint 12-D ellipsoid scaled by ε*, drawn here per state, and eq. 7 asks each true "
               "trajectory to lie in the tube around the model's prediction *for its own p*, not around p0's.", "",
               "## Glossary", "", glossary_markdown(summary)]

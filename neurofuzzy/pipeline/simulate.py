@@ -8,7 +8,9 @@
   support and the same draws.
 
 Each split is saved as a :class:`~neurofuzzy.data.maneuver_set.ManeuverSet` (``train.pt`` ...) and put on the
-model's time grid with each maneuver's D_add (:class:`~neurofuzzy.tms.scores.Split`). Under torchrun the chunks of
+model's time grid with each maneuver's D_add (:class:`~neurofuzzy.tms.scores.Split`): the states every Δτ and the
+commands averaged over it, the models' only input. The closed-loop maneuvers' laws sample the state every Δτ =
+``tms.dt`` (a digital autopilot), so that the same law flies the model at the same instants. Under torchrun the chunks of
 maneuvers are flown on every rank in turn and gathered (the same numbers as one process); rank 0 writes the files.
 """
 
@@ -71,18 +73,19 @@ def _grid_roles(values: torch.Tensor, fuzzy, nominal_index: int) -> tuple[str, .
 
 
 def make_split(name: str, ms: ManeuverSet, cfg: RunConfig) -> Split:
-    """The maneuver set on the model grid (states every Δτ, actuators averaged over it) with each maneuver's D_add."""
-    t, states, act = ms.on_model_grid(cfg.tms.dt)
+    """The maneuver set on the model grid (states every Δτ, the commands averaged over it) with each maneuver's
+    D_add and its maneuver table (the closed-loop laws)."""
+    t, states, cmd = ms.on_model_grid(cfg.tms.dt)
     tol = None if cfg.tube.tolerances is None else \
         torch.tensor([cfg.tube.tolerances[s] for s in STATE_NAMES], dtype=torch.float64)
     eps_add = tube_rule(states, ms.ok, ms.nominal_index, factor=cfg.tube.spread_factor, floor=cfg.tube.floor,
                         tolerances=tol)
     M, W = ms.n_maneuvers, ms.n_vectors
     data = TrajectoryData(t=t, states=states.reshape(M * W, *states.shape[2:]),
-                          controls=act.reshape(M * W, *act.shape[2:]), params=ms.params.repeat(M, 1),
+                          controls=cmd.reshape(M * W, *cmd.shape[2:]), params=ms.params.repeat(M, 1),
                           param_names=tuple(ms.fuzzy["names"]))
     return Split(name=name, data=data, maneuver_names=ms.names, kinds=ms.kinds, roles=ms.roles, eps_add=eps_add,
-                 ok=ms.ok.reshape(-1).clone(), nominal_index=int(ms.nominal_index))
+                 ok=ms.ok.reshape(-1).clone(), nominal_index=int(ms.nominal_index), maneuvers=ms.maneuvers)
 
 
 def make_splits(sets: dict[str, ManeuverSet] | Datasets, cfg: RunConfig) -> Splits:
@@ -151,6 +154,7 @@ def run(ctx: RunContext) -> Datasets:
         ms = simulate_maneuver_set(vehicle, fuzzy, values, batch, roles=roles, nominal_index=nominal,
                                    store_every=lib.store_every, method=sim.simulation.method, dtype=dtype,
                                    chunk=lib.chunk, progress=ctx.progress and ctx.executor.is_main,
+                                   law_period=cfg.tms.dt,
                                    map_chunks=lambda fn, items, name=name: ctx.executor.map(
                                        fn, items, f"the {name} maneuvers"))
         if ctx.executor.is_main:

@@ -6,8 +6,13 @@ the training split by :func:`~neurofuzzy.tms.physics_fit.fit_physics_model`. Bas
 
 - ``nominal ODE``: the vehicle simulated at p0 for every parameter vector (what ignoring the uncertainty costs);
 - ``secant physics``: the candidates' structure with no rules (g = 0): what the rules add;
-- ``ARX``: a linear model of the increments fitted by least squares (:func:`neurofuzzy.tms.baselines.fit_arx`);
-- ``MLP``: a plain torch network of about the selected candidate's parameter count, on the same data.
+- ``ARX``: increments linear in the states, the actuators and p (and physical products), least squares, its
+  features, frame and ridge chosen on the validation split (:func:`neurofuzzy.tms.baselines.fit_baseline`);
+- ``MLP``: a tanh network of the body-velocity increments with the kinematics integrated, its width and checkpoint
+  chosen on validation.
+
+Every model takes the commands (its actuators inside it) and is scored by flying the splits' maneuvers
+(:mod:`neurofuzzy.tms.flight`: closed-loop maneuvers with their law around the model).
 
 Each result is written to ``checkpoints/<name>.pt`` (the model and its :class:`CandidateResult`) as soon as it is
 known; a resumed run reads them back instead of refitting.
@@ -57,8 +62,8 @@ def _say(echo, line: str) -> None:
         echo(line)
 
 
-def _scores(rollout: Callable, splits: Splits, dtype: torch.dtype) -> dict:
-    return {name: score_model(rollout, splits[name], dtype=dtype) for name in SPLITS}
+def _scores(model: Any, splits: Splits, dtype: torch.dtype) -> dict:
+    return {name: score_model(model, splits[name], dtype=dtype) for name in SPLITS}
 
 
 def _line(r: CandidateResult, eps_star: float) -> str:
@@ -129,7 +134,7 @@ class _Job:
             model = model.to(dtype)  # as its checkpoint reloads it (from_payload builds the physics in ``dtype``)
             fit_s = time.perf_counter() - t0
             t0 = time.perf_counter()
-            scores = {"train": score_model(model.rollout, splits["train"], dtype=dtype)}
+            scores = {"train": score_model(model, splits["train"], dtype=dtype)}
             if scores["train"].epsilon > eps_star and tms.polish_epochs:  # eq. 7 binds: train under its penalty
                 t1 = time.perf_counter()
                 rep = polish_physics_model(model, splits["train"], epsilon_star=eps_star, epochs=tms.polish_epochs,
@@ -137,11 +142,11 @@ class _Job:
                                            on_epoch=lambda epoch, values: curve.append((epoch, values)))
                 fit_s += time.perf_counter() - t1
                 message += f"; {rep.message}"
-                scores["train"] = score_model(model.rollout, splits["train"], dtype=dtype)
+                scores["train"] = score_model(model, splits["train"], dtype=dtype)
             else:
                 message += ("; eq. 7 penalty inactive (every training state lies in the ε* tube around its "
                             "prediction): no polish")
-            scores.update({s: score_model(model.rollout, splits[s], dtype=dtype, keep=kept if s == "test" else None)
+            scores.update({s: score_model(model, splits[s], dtype=dtype, keep=kept if s == "test" else None)
                            for s in SPLITS if s != "train"})
             ok = is_adequate(scores, eps_star)
             return CandidateResult(name=f"C={c}", kind="candidate", rules=c, parameters=model.num_parameters(),
@@ -166,13 +171,17 @@ class _Job:
             def build(kept):
                 model = PhysicsFuzzyModel(model_config(**self.base, n_rules=1), dtype=dtype)  # consequents 0: g = 0
                 t0 = time.perf_counter()
-                scores = _scores(model.rollout, splits, dtype)
+                scores = _scores(model, splits, dtype)
                 return CandidateResult(name="secant physics", kind="baseline", rules=0, parameters=0, scores=scores,
                                        status="baseline", eval_s=round(time.perf_counter() - t0, 3),
                                        message="the candidates' structure without rules (g = 0)"), None
             return self.keep("baseline_secant", build)
-        return self.keep(f"baseline_{name}", lambda kept: _baseline(name, self.fit_data, splits, n_parameters, tms),
-                         loader=_baseline_loader)
+        from neurofuzzy.tms.baselines import baseline_from_payload, fit_baseline
+
+        return self.keep(f"baseline_{name}",
+                         lambda kept: fit_baseline(name, self.fit_data, splits, n_parameters=n_parameters, tms=tms,
+                                                   base=self.base),
+                         loader=baseline_from_payload)
 
 
 #: the hparams session status of each result status (TensorBoard's HParams tab colours and filters by it)
@@ -269,7 +278,9 @@ def run_model_space(cfg: Any, train_set: Any, splits: Splits, checkpoint_dir: Pa
     for (result, model, pred, _), kind in zip(entries, ["candidate"] * len(tms.rules) + names):
         if model is not None:
             if job.ship:  # a payload from whichever rank built it
-                model = PhysicsFuzzyModel.from_payload(model) if kind == "candidate" else _baseline_loader(model)
+                from neurofuzzy.tms.baselines import baseline_from_payload
+
+                model = PhysicsFuzzyModel.from_payload(model) if kind == "candidate" else baseline_from_payload(model)
             models[result.name] = model
         if pred is not None:
             predictions[result.name] = pred
@@ -277,34 +288,3 @@ def run_model_space(cfg: Any, train_set: Any, splits: Splits, checkpoint_dir: Pa
             _say(echo, _line(result, eps_star))
     return ModelSpaceResult(results=tuple(e[0] for e in entries), models=models, selected_index=selected,
                             test_predictions=predictions)
-
-
-def _baseline_loader(payload: dict) -> Any:
-    from neurofuzzy.tms.baselines import ARXModel, MLPModel
-
-    cls = {"ARXModel": ARXModel, "MLPModel": MLPModel}.get(payload.get("model_class"))
-    if cls is None:
-        raise ValueError(f"unknown baseline model class {payload.get('model_class')!r}")
-    return cls.from_payload(payload)
-
-
-def _baseline(name: str, data: Any, splits: Splits, n_parameters: int, tms: Any):
-    """Fit baseline ``name`` on ``data`` (the ok training trajectories, float64) and score it on every split."""
-    from neurofuzzy.tms import baselines
-
-    t0 = time.perf_counter()
-    if name == "arx":
-        model, label = baselines.fit_arx(data), "ARX"
-        msg = "increments linear in the states, controls and p (least squares)"
-    else:
-        model = baselines.fit_mlp(data, n_parameters=n_parameters, seed=tms.seed, epochs=tms.mlp_epochs)
-        label, msg = "MLP", f"tanh network sized to the selected candidate's {n_parameters} parameters"
-    fit_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    dtype = getattr(torch, tms.dtype)
-    model = model.to(dtype)
-    with torch.no_grad():
-        scores = _scores(model.rollout, splits, dtype)
-    return CandidateResult(name=label, kind="baseline", rules=None, parameters=model.num_parameters(), scores=scores,
-                           status="baseline", fit_s=round(fit_s, 3), eval_s=round(time.perf_counter() - t0, 3),
-                           message=msg), model

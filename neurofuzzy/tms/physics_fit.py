@@ -3,7 +3,7 @@ scheduling variables, clustered premises, and the consequents by least squares (
 least-squares half, in force space).
 
 With the premises fixed, the gains g enter the force linearly, so over one step of length Δτ from a sample
-(x(τ), u(τ), p, x(τ+1)) the residual of the secant physics (g = 0), taken to force space,
+(x(τ), u(τ), p, x(τ+1)), u the command and the actuators the model's own along the commands, the residual of the secant physics (g = 0), taken to force space,
 
     r_F = M̃(p) (ν(τ+1) − ν̂_prior(τ+1)) / Δτ  ≈  Σ_i δ_i ΔF_i(x(τ), u(τ)) ⊙ g_i(v),   g_i = Σ_c w̄_c Θ_{c,i} [v, 1]
 
@@ -19,6 +19,7 @@ import torch
 
 from neurofuzzy.anfis import get_rule_initialiser, solve_least_squares
 from neurofuzzy.tms.data import TrajectoryData
+from neurofuzzy.tms.flight import model_tracks
 from neurofuzzy.tms.identify import _scale, one_step_samples, set_premises
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 
@@ -59,13 +60,18 @@ def fit_physics_model(model: PhysicsFuzzyModel, data: TrajectoryData, *, ridge: 
     if abs(step - model.dt) > 1e-6 * model.dt:
         raise ValueError(f"data step {step:g} s differs from the model step {model.dt:g} s; resample the data")
     dtype = model.z_mean.dtype
-    x, u, p, xn = (v.to(dtype) for v in one_step_samples(data, max_samples, seed))
+    # the controls are commands: the model's own actuator positions along them (no simulator state is read)
+    states, means = model_tracks(model.actuators, data.to(dtype), model.dt)
+    aug = TrajectoryData(t=data.t.to(dtype), states=states,
+                         controls=torch.cat([data.controls.to(dtype), means], -1), params=data.params.to(dtype))
+    x, uc, p, xn = one_step_samples(aug, max_samples, seed)
+    u, a_mean = uc[:, :3], uc[:, 3:]
     _init_premises(model, x, p, init=init, seed=seed, min_width=min_width)
     model.anfis.consequent.zero_()
     prior = model.step(x, u, p)  # g = 0: the secant physics
     phys = model.physics
-    r = phys.times_mass((xn - prior)[:, 6:] / model.dt, phys.mass(p))  # (samples, 6) force residual
-    _, dF = phys.secants(x, u, p)  # (samples, param, 6)
+    r = phys.times_mass((xn - prior)[:, 6:12] / model.dt, phys.mass(p))  # (samples, 6) force residual
+    _, dF = phys.secants(x[:, :12], a_mean, p)  # (samples, param, 6) at the step's mean actuator positions
     phi = model.anfis.regressors(model.anfis_inputs(x, p))  # (samples, rules · terms)
     rules, terms = model.anfis.consequent.shape[:2]
     theta = torch.zeros(rules, terms, model.n_params * 6, dtype=torch.float64)

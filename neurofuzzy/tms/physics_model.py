@@ -16,12 +16,17 @@ the secants miss: the curvature in p of a parameter that enters nonlinearly, and
 parameters. x, y, z and ψ enter only through the kinematics (translation and heading invariance hold by
 construction).
 
-Controls u are the actual actuator values [δ_r, δ_s, n] held over each model step (their average over the step).
+The controls u are the **commands** [δ_r, δ_s, n] (rad, rad, rpm), held over each model step (their mean over the
+step where they change within it). The actuators are part of the model (:class:`~neurofuzzy.tms.actuators.
+ActuatorLags`): their positions a are state columns 12-14, moved exactly along their lag over the step (RK4's
+stages read a(0), a(Δτ/2), a(Δτ)); the forces take a, never the command. A rollout from a 12-column x0 starts the
+actuators at the first saturated command (a vehicle trimmed on it), as the simulator does.
 The model is TorchScript-ready after :meth:`PhysicsFuzzyModel.prepare_script` (which traces the right-hand side).
 
 Shape:
-    step:    x (batch, state), u (batch, control), p (batch, param) -> (batch, state)
-    rollout: x0 (batch, state), u (batch, time, control), p (batch, param) -> (batch, time + 1, state)
+    step:    x (batch, state) with state = 15 (12 vehicle states, 3 actuator positions), u (batch, control),
+             p (batch, param) -> (batch, state)
+    rollout: x0 (batch, 12 or 15), u (batch, time, control), p (batch, param) -> (batch, time + 1, 15)
     firing_strengths: x (batch, state), p (batch, param) -> (batch, rules)
     gains:   x (batch, state), p (batch, param) -> (batch, param, 6)
 """
@@ -33,6 +38,7 @@ import torch
 from torch import nn
 
 from neurofuzzy.anfis import ANFIS, ANFISConfig, get_membership
+from neurofuzzy.tms.actuators import MODEL_STATE_NAMES, ActuatorLags
 from neurofuzzy.tms.physics import SecantPhysics
 
 __all__ = ["PhysicsModelConfig", "PhysicsFuzzyModel", "STATE_NAMES"]
@@ -72,9 +78,9 @@ class PhysicsModelConfig:
             raise ValueError(f"knots must be >= 1 per side of each support, got {self.knots}")
         if not float(self.dt) > 0 or int(self.substeps) < 1:
             raise ValueError(f"dt must be > 0 and substeps >= 1, got dt={self.dt}, substeps={self.substeps}")
-        bad = [s for s in self.premise_states if s not in STATE_NAMES]
+        bad = [s for s in self.premise_states if s not in MODEL_STATE_NAMES]
         if bad or not self.premise_states:
-            raise ValueError(f"premise_states must be state names from {list(STATE_NAMES)}, got "
+            raise ValueError(f"premise_states must be state names from {list(MODEL_STATE_NAMES)}, got "
                              f"{list(self.premise_states)}")
         get_membership(self.mf)
 
@@ -83,7 +89,7 @@ class PhysicsModelConfig:
         return len(self.param_names)
 
     def premise_indices(self) -> Tuple[int, ...]:
-        return tuple(STATE_NAMES.index(s) for s in self.premise_states)
+        return tuple(MODEL_STATE_NAMES.index(s) for s in self.premise_states)
 
     def anfis_config(self) -> ANFISConfig:
         n_z = len(self.premise_states)
@@ -128,10 +134,11 @@ class PhysicsFuzzyModel(nn.Module):
 
         self.config = config
         dtype = dtype or torch.float64
-        self.n_states, self.n_controls, self.n_params = 12, 3, config.n_params
+        self.n_states, self.n_controls, self.n_params = 15, 3, config.n_params
         self.n_rules, self.dt, self.substeps = int(config.n_rules), float(config.dt), int(config.substeps)
         self.physics = SecantPhysics(Vehicle.from_dict(config.vehicle), config.param_names, config.lower,
                                      config.nominal, config.upper, dtype=dtype, knots=int(config.knots))
+        self.actuators = ActuatorLags(config.vehicle, config.param_names, dtype=dtype)
         self.register_buffer("premise_index", torch.tensor(config.premise_indices(), dtype=torch.long))
         n_z = len(config.premise_states)
         self.register_buffer("z_mean", torch.zeros(n_z, dtype=dtype))
@@ -170,32 +177,45 @@ class PhysicsFuzzyModel(nn.Module):
         """g (batch, param, 6): the rules' gains on each parameter's force secant (0 = the secant itself)."""
         return self.anfis(self.anfis_inputs(x, p)).reshape(x.shape[0], self.n_params, 6)
 
-    def derivative(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor, mass: torch.Tensor) -> torch.Tensor:
-        """ẋ of the model: x (batch, 12), u (batch, 3), p (batch, param), mass (8, batch) -> (batch, 12)."""
-        f0, dF = self.physics.secants(x, u, p)  # (batch, 12), (batch, param, 6)
+    def derivative(self, x: torch.Tensor, a: torch.Tensor, p: torch.Tensor, mass: torch.Tensor) -> torch.Tensor:
+        """ẋ of the vehicle: x (batch, 12), actuator positions a (batch, 3), p (batch, param), mass (8, batch) ->
+        (batch, 12)."""
+        f0, dF = self.physics.secants(x, a, p)  # (batch, 12), (batch, param, 6)
         force = f0[:, 6:] + (dF * (1.0 + self.gains(x, p))).sum(1)
         return torch.cat([f0[:, :6], self.physics.accelerations(force, mass)], dim=1)
 
     @torch.jit.export
+    def initial_state(self, x0: torch.Tensor, u0: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """(batch, 15): x0 as given when it has the actuator columns, else x0 with the actuators at sat(u0)."""
+        return self.actuators.complete(x0, u0, p)
+
+    @torch.jit.export
     def step(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """``substeps`` classical RK4 steps over Δτ, u held."""
+        """``substeps`` classical RK4 steps over Δτ of the vehicle, the command u held and the actuators moved
+        exactly along their lags. A 12-column x is a vehicle trimmed on u (its actuators at sat(u))."""
+        x = self.initial_state(x, u, p)
         mass = self.physics.mass(p)  # (8, batch)
         h = self.dt / self.substeps
+        s = self.actuators.saturate(u, p)
+        half, full = self.actuators.decay(p, 0.5 * h), self.actuators.decay(p, h)
+        v, a = x[:, :12], x[:, 12:]
         for _ in range(self.substeps):
-            k1 = self.derivative(x, u, p, mass)
-            k2 = self.derivative(x + 0.5 * h * k1, u, p, mass)
-            k3 = self.derivative(x + 0.5 * h * k2, u, p, mass)
-            k4 = self.derivative(x + h * k3, u, p, mass)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return x
+            a_mid, a_end = s + (a - s) * half, s + (a - s) * full
+            k1 = self.derivative(v, a, p, mass)
+            k2 = self.derivative(v + 0.5 * h * k1, a_mid, p, mass)
+            k3 = self.derivative(v + 0.5 * h * k2, a_mid, p, mass)
+            k4 = self.derivative(v + h * k3, a_end, p, mass)
+            v = v + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            a = a_end
+        return torch.cat([v, a], dim=1)
 
     def forward(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         return self.step(x, u, p)
 
     @torch.jit.export
     def rollout(self, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        xs = [x0]
-        x = x0
+        x = self.initial_state(x0, u[:, 0], p)
+        xs = [x]
         for k in range(u.shape[1]):
             x = self.step(x, u[:, k], p)
             xs.append(x)
@@ -209,14 +229,14 @@ class PhysicsFuzzyModel(nn.Module):
         """Plain values and tensors only (``weights_only=True`` loading)."""
         return {"model_kind": "physics", "model_config": self.config.to_dict(),
                 "state_dict": {k: v.detach().clone() for k, v in self.state_dict().items()
-                               if not k.startswith("physics.")}}
+                               if not k.startswith(("physics.", "actuators."))}}
 
     @classmethod
     def from_payload(cls, payload: Dict[str, Any]) -> "PhysicsFuzzyModel":
         sd = payload["state_dict"]
         model = cls(PhysicsModelConfig.from_dict(payload["model_config"]), dtype=sd["anfis.consequent"].dtype)
         missing = model.load_state_dict(sd, strict=False)
-        bad = [k for k in missing.missing_keys if not k.startswith("physics.")] + list(missing.unexpected_keys)
+        bad = [k for k in missing.missing_keys if not k.startswith(("physics.", "actuators."))] + list(missing.unexpected_keys)
         if bad:
             raise ValueError(f"physics model state does not match its config: {bad}")
         return model

@@ -10,8 +10,9 @@ the user states in physical units. The ε-level of a model on the split (eq. 7 a
 
     s = max_{m, w, τ} (x̂^{mw}(τ) − x^{mw}(τ))ᵀ D_add,m⁻¹ (x̂^{mw}(τ) − x^{mw}(τ)),
 
-the rollout x̂ from the true x(0) under the true controls and the same p; every true state of the split lies in the
-tube E(x̂^{mw}(τ), s · D_add,m) around the model's prediction. :class:`SplitScore` keeps s, its value per maneuver,
+the model x̂ flown from the true x(0) by the same commands and the same p (:func:`neurofuzzy.tms.flight.fly`: an
+open-loop maneuver replays its commands, a closed-loop one closes its control law around the model); every true
+state of the split lies in the tube E(x̂^{mw}(τ), s · D_add,m) around the model's prediction. :class:`SplitScore` keeps s, its value per maneuver,
 on the support's vertices alone, and the per-state worst deviations in physical units.
 
 Shape:
@@ -21,7 +22,7 @@ Shape:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any, Callable
+from typing import Any
 
 import torch
 
@@ -55,6 +56,7 @@ class Split:
     eps_add: torch.Tensor
     ok: torch.Tensor
     nominal_index: int
+    maneuvers: dict | None = None  # the ManeuverBatch table: the closed-loop maneuvers' laws are rebuilt from it
 
     @property
     def n_maneuvers(self) -> int:
@@ -149,15 +151,15 @@ def score_predictions(pred: torch.Tensor, split: Split) -> SplitScore:
 
 
 @torch.no_grad()
-def score_model(rollout: Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor], split: Split, *,
-                chunk: int = 4096, dtype: torch.dtype | None = None, keep: list | None = None) -> SplitScore:
-    """Roll ``rollout(x0, u, p)`` out from every row's true x(0) under its true controls and score it; the rollout's
-    inputs in ``dtype`` (default the split's), its predictions judged against the split's own trajectories."""
-    d = split.data
-    dtype = dtype or d.states.dtype
-    parts = [rollout(d.states[a:a + chunk, 0].to(dtype), d.controls[a:a + chunk].to(dtype),
-                     d.params[a:a + chunk].to(dtype)) for a in range(0, d.n_batch, chunk)]
-    pred = torch.cat(parts, 0)
+def score_model(model: Any, split: Split, *, chunk: int = 4096, dtype: torch.dtype | None = None,
+                keep: list | None = None, replay: bool = False) -> SplitScore:
+    """Fly ``model`` (:class:`~neurofuzzy.tms.flight.CommandModel`) through every row from its true x(0) by the
+    commands (closed-loop maneuvers with their law around the model; ``replay``: every maneuver on its recorded
+    commands) and score it; the model's inputs in ``dtype`` (default the split's), its predictions of the 12
+    vehicle states judged against the split's own trajectories."""
+    from neurofuzzy.tms.flight import fly
+
+    pred = fly(model, split, dtype=dtype, chunk=chunk, replay=replay)[..., :12]
     if keep is not None:  # the caller wants the predictions too (e.g. for the information sets)
         keep.append(pred)
     return score_predictions(pred, split)

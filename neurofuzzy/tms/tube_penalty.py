@@ -8,7 +8,7 @@ prediction), and along any ray away from the truth, x̂ = x + t e, it is relu(t�
 moving a prediction away from its true trajectory is never rewarded. It never refers to the nominal trajectory.
 
 :func:`polish_physics_model` trains a fitted :class:`~neurofuzzy.tms.physics_model.PhysicsFuzzyModel` on rollout
-windows with the loss fit + λ · excess (fit = mean q / n_states, the squared error in tube units), when the
+windows (on the recorded commands, closed-loop maneuvers too: a window needs no law) with the loss fit + λ · excess (fit = mean q / n_states, the squared error in tube units), when the
 constraint binds on the training split (its ε-level is above ε*; the caller decides). Where every training state
 already lies in the ε* tube the penalty and its gradient are zero and the least-squares fit is kept.
 
@@ -53,12 +53,14 @@ class PolishReport:
     message: str
 
 
-def _windows(split, rows: torch.Tensor, n: int, horizon: int, gen: torch.Generator):
+def _windows(split, states: torch.Tensor, rows: torch.Tensor, n: int, horizon: int, gen: torch.Generator):
+    """n windows of ``horizon`` steps: states (n, horizon + 1, 15) (the model's own actuator columns along the
+    commands), commands (n, horizon, control), p, ε_add."""
     d = split.data
     idx = rows[torch.randint(0, rows.numel(), (n,), generator=gen)]
     start = torch.randint(0, d.n_steps - horizon + 1, (n,), generator=gen)
     tidx = start[:, None] + torch.arange(horizon + 1)  # (n, horizon + 1)
-    x = d.states[idx[:, None], tidx]
+    x = states[idx[:, None], tidx]
     u = d.controls[idx[:, None], tidx[:, :-1]]
     return x, u, d.params[idx], split.eps_add_rows()[idx].to(x.dtype)
 
@@ -68,25 +70,37 @@ def polish_physics_model(model, split, *, epsilon_star: float, epochs: int = 30,
                          check_rows: int = 256,
                          on_epoch: Callable[[int, dict[str, float]], None] | None = None) -> PolishReport:
     """Adam on every ANFIS parameter of ``model`` over rollout windows of the training ``split`` (see the module
-    docstring), in place. The penalty before and after is measured on full rollouts of up to ``check_rows`` ok rows
-    (a seeded draw); the end state is kept only if it is not worse there than the start.
+    docstring), in place. The penalty before and after is measured on the split's full flights as the scoring flies
+    them (:func:`neurofuzzy.tms.flight.fly`: a closed-loop maneuver with its law around the model, which a replay of
+    its recorded commands does not show), over every ok row, or over ``check_rows`` ok rows (a seeded draw) of a
+    split whose maneuvers are all open loop; the end state is kept only if it is not worse there than the start.
 
     ``on_epoch(epoch, values)`` (e.g. a TensorBoard logger) is called after each epoch's step with the epoch's
     window values before that step, ``loss`` (fit + λ · excess), ``fit`` (mean q / n_states), ``excess`` (the
     penalty) and ``epsilon`` (max q over the windows: their ε-level), all dimensionless; it sees numbers only, so
     the polish gives the same model with or without it."""
     t0 = time.perf_counter()
+    from neurofuzzy.tms.flight import closed_loop_laws, fly, model_tracks
+
     d = split.data
     rows = torch.nonzero(split.ok).flatten()
     dtype = model.z_mean.dtype
+    # windows start inside a maneuver: their actuators are the model's own along the recorded commands
+    states, _ = model_tracks(model.actuators, d.to(dtype), model.dt)
     gen = torch.Generator().manual_seed(seed)
     check = rows[torch.randperm(rows.numel(), generator=gen)[:check_rows]]
+    closed = bool(closed_loop_laws(split.maneuvers, split.n_vectors))
+    if closed:  # the laws fly whole maneuvers: judge on every ok row
+        check = rows
     ea = split.eps_add_rows().to(dtype)[check]
 
     def full_excess() -> float:
         with torch.no_grad():
-            pred = model.rollout(d.states[check, 0].to(dtype), d.controls[check].to(dtype),
-                                 d.params[check].to(dtype))
+            if closed:
+                pred = fly(model, split, dtype=dtype)[check, :, :12]
+            else:
+                pred = model.rollout(d.states[check, 0].to(dtype), d.controls[check].to(dtype),
+                                     d.params[check].to(dtype))[..., :12]
             value = float(tube_excess(pred, d.states[check].to(dtype), ea, epsilon_star))
             return value if math.isfinite(value) else math.inf
 
@@ -95,9 +109,10 @@ def polish_physics_model(model, split, *, epsilon_star: float, epochs: int = 30,
     opt = torch.optim.Adam(model.anfis.parameters(), lr=lr)
     best = (before, {k: v.detach().clone() for k, v in model.state_dict().items()})
     for epoch in range(int(epochs)):
-        x, u, p, e = _windows(split, rows, windows, horizon, gen)
+        x, u, p, e = _windows(split, states, rows, windows, horizon, gen)
         x, u, p = x.to(dtype), u.to(dtype), p.to(dtype)
-        pred = model.rollout(x[:, 0], u, p)
+        pred = model.rollout(x[:, 0], u, p)[..., :12]
+        x = x[..., :12]
         q = tube_level(pred, x, e)
         fit, excess = q.mean() / x.shape[-1], torch.relu(q / epsilon_star - 1.0).mean()
         loss = fit + lam * excess

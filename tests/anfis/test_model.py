@@ -73,7 +73,12 @@ def test_tiny_memberships_are_stable():
     x = torch.full((1, 12), 10.0)
     log_w = model.log_firing_strengths(x)[0].double()
     expect = torch.tensor([-0.5 * 100 * 12, -0.5 * 81 * 12], dtype=torch.float64)
-    torch.testing.assert_close(log_w, expect)
+    # float32 guarantees a few ulps here, not exactness: σ = softplus(raw) + 1e-6 comes back from set_natural within
+    # ~3 ulps of 1, each term ((x − c)/σ)² doubles that and adds two roundings (≤ 8 ulps, all of one sign), and the
+    # 12-term sum adds ≤ 4 more (the vectorised kernels sum in another order than the scalar one: AVX2 gives -600,
+    # default and AVX-512 -600 - 1 ulp). 16 ulps of the magnitude compared; an underflow would be off by 600.
+    ulp = torch.finfo(torch.float32).eps
+    torch.testing.assert_close(log_w, expect, rtol=16 * ulp, atol=0)
     torch.testing.assert_close(model.firing_strengths(x)[0].double(), torch.softmax(expect, 0), atol=1e-6, rtol=0)
 
 

@@ -241,3 +241,33 @@ def test_float32_simulation_reads_the_same_steps():
         assert torch.equal(law64(float(T40[k]), x, act), law32(float(t32[k]), x, act))
     traj = simulate(remus100(), batch.x0_rows(1).float(), batch.law(1), t32[:101], dtype=torch.float32)
     assert traj.commands.dtype == torch.float32 and traj.status.tolist() == [0, 0, 0]
+
+
+def test_a_law_period_holds_the_closed_loop_commands_between_samples():
+    """``law(repeat, period)``: the closed-loop kinds sample the state every ``period`` and hold their command in
+    between (a digital autopilot, what a model with that step flies); the open-loop schedules are untouched, and
+    at the sampling instants the commands are those of the law read at every step."""
+    batch = draw_maneuvers(ENV, {"zigzag": 1, "depth_heading": 1, "prbs": 1}, T40, seed=3)
+    assert batch.closed_loop == (True, True, False)
+    vehicle = remus100()
+    held = simulate(vehicle, batch.x0_rows(1), batch.law(1, period=0.5), T40)
+    every = simulate(vehicle, batch.x0_rows(1), batch.law(1), T40)
+    k = 10  # 0.5 s / 0.05 s
+    c = held.commands  # (rows, time, control)
+    blocks = c[:2, : (c.shape[1] - 1) // k * k].reshape(2, -1, k, 3)
+    assert torch.equal(blocks, blocks[:, :, :1].expand_as(blocks)), "closed-loop commands change only at samples"
+    assert not torch.equal(held.states[:2], every.states[:2])  # the sampling is real: the flights differ
+    torch.testing.assert_close(held.commands[2], every.commands[2], rtol=0, atol=0)  # open loop: the schedule
+    # the autopilot (no memory, unlike the zig-zag's switching side) read at a sampling instant returns what the
+    # held law computed there
+    law = batch.law(1)
+    for j in (0, 10, 200):
+        torch.testing.assert_close(law(float(T40[j]), held.states[:, j], held.actuators[:, j])[1], c[1, j],
+                                   rtol=0, atol=0)
+
+
+@pytest.mark.parametrize("period", [0.0, -0.1, 0.07])
+def test_a_law_period_off_the_grid_is_refused(period):
+    batch = draw_maneuvers(ENV, {"zigzag": 1}, T40, seed=3)
+    with pytest.raises(ValueError, match="period must be a positive multiple of the time grid's"):
+        batch.law(1, period=period)

@@ -150,5 +150,6 @@ def test_shape_mismatch_is_refused_eager_and_scripted(tmp_path):
     scripted, _ = load_predictor(save_torchscript(pred, tmp_path / "p.ts"))
     with pytest.raises(torch.jit.Error, match=r"pass traj\[:, :-1\] and u"):  # what TorchScript makes of it
         scripted.in_envelope(traj, u)
-    with pytest.raises(ValueError, match="state and control counts"):
+    with pytest.raises(ValueError, match=r"x must have the predictor's 4 states last and u its 2 controls; got "
+                                         r"\(3, 9, 2\) and \(3, 9, 2\)"):
         pred.in_envelope(xs[..., :2], u)

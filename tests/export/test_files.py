@@ -20,8 +20,7 @@ from tests.export.test_predictor import _inputs, _model
 
 ENVELOPE = {"state_lo": [-1.0, -math.inf, 0.0, -2.0], "state_hi": [1.0, 2.0, math.inf, 2.0],
             "control_lo": [0.0, -1.0], "control_hi": [1.0, 1.0]}
-EXTRA = {"vehicle": "REMUS 100", "controls": "actual actuator values, averaged over each model step",
-         "epsilon_levels": {"test": 0.02, "validation": 0.03}}
+EXTRA = {"vehicle": "REMUS 100", "epsilon_levels": {"test": 0.02, "validation": 0.03}}
 DAMAGED = r"content hash mismatch \(file damaged or edited\); re-export it with `neurofuzzy export RUN_DIR`"
 
 
@@ -158,7 +157,8 @@ def test_reexport_from_the_loaded_files_metadata_reproduces_every_key(files, tmp
         assert sorted(a) == sorted(b)
         for key in a:
             assert a[key] == b[key], key
-    assert meta["vehicle"] == "REMUS 100" and meta["controls"] == EXTRA["controls"]  # what re-export used to drop
+    assert meta["vehicle"] == "REMUS 100" and meta["epsilon_levels"] == EXTRA["epsilon_levels"]  # what re-export
+    # used to drop
     assert meta["envelope"]["state_lo"][1] is None  # -inf as null
     assert torch.equal(rebuilt.state_lo, pred.state_lo) and torch.equal(rebuilt.fuzzy_upper, pred.fuzzy_upper)
 
@@ -172,10 +172,11 @@ def test_from_metadata_refuses_foreign_or_mismatched_metadata(files):
         FuzzyPredictor.from_metadata(_model(), {k: v for k, v in meta.items() if k != "rules"})
     with pytest.raises(ValueError, match=r"the model is float32 but the metadata says float64; cast the model"):
         FuzzyPredictor.from_metadata(_model().float(), meta)
-    with pytest.raises(ValueError, match="extra_metadata may not set dt"):
-        FuzzyPredictor(_model(), fuzzy_lower=[0, 0, 0], fuzzy_nominal=[0, 0, 0], fuzzy_upper=[0, 0, 0],
-                       state_names="abcd", control_names=["u1", "u2"], param_names="kmc", dt=0.5,
-                       epsilon_level=0.0, epsilon_star=1.0, rules=3, extra_metadata={"dt": 1.0})
+    for key in ("dt", "controls", "actuators"):  # derived from the arguments and the model
+        with pytest.raises(ValueError, match=f"extra_metadata may not set {key}"):
+            FuzzyPredictor(_model(), fuzzy_lower=[0, 0, 0], fuzzy_nominal=[0, 0, 0], fuzzy_upper=[0, 0, 0],
+                           state_names="abcd", control_names=["u1", "u2"], param_names="kmc", dt=0.5,
+                           epsilon_level=0.0, epsilon_star=1.0, rules=3, extra_metadata={key: 1.0})
 
 
 # --- argument checks, eager and in the loaded files -----------------------------------------------------------
@@ -400,24 +401,3 @@ def test_program_export_does_not_run_prepare_script():
 
     assert frozen_copy(Hooked(2, 1)).prepared and not frozen_copy(Hooked(2, 1), for_script=False).prepared
     assert safe_load._plain_expression("Mul(Integer(60), Symbol('s44', positive=True, integer=True))")
-
-
-@pytest.mark.slow
-def test_the_physics_structured_predictor_round_trips_through_both_files(tmp_path):
-    """The default run's kind of model (its right-hand side traced for TorchScript, one step for torch.export):
-    save_predictor, load_predictor of each file, and the same numbers as eager (measured: identical)."""
-    from neurofuzzy.dynamics import CONTROL_NAMES, STATE_NAMES
-    from tests.tms import physics_problems as pp
-
-    pred = FuzzyPredictor(pp.model(seed=50, substeps=1), fuzzy_lower=pp.LOWER, fuzzy_nominal=pp.NOMINAL,
-                          fuzzy_upper=pp.UPPER, state_names=STATE_NAMES, control_names=CONTROL_NAMES,
-                          param_names=pp.NAMES, dt=0.1, epsilon_level=0.01, epsilon_star=0.05, rules=1).eval()
-    ts, pt2 = save_predictor(pred, tmp_path / "p.ts", tmp_path / "p.pt2")
-    (m, meta), (step, pmeta) = load_predictor(ts), load_predictor(pt2)
-    assert meta == pred.metadata() and pmeta["export_method"] == "step"
-    g = torch.Generator().manual_seed(3)
-    x, a = pp.random_states(3, g)
-    u, p = torch.stack([a, a], 1), pp.uniform_params(3, g)
-    with torch.no_grad():
-        torch.testing.assert_close(m.rollout(x, u, p), pred.rollout(x, u, p), rtol=0, atol=1e-12)
-        torch.testing.assert_close(step(x, u[:, 0], p), pred.step(x, u[:, 0], p), rtol=0, atol=1e-12)

@@ -1,4 +1,7 @@
-"""``neurofuzzy predict``: resampling of a controls table, the rollout, the α-tube, the envelope and every error."""
+"""``neurofuzzy predict``: resampling of a controls table, the rollout, the α-tube, the envelope and every error
+(on a small model without actuators, fast), then the commands of the controlled vehicle (the session's command
+model): x0 without and with the actuator states, a command beyond saturation saturated and flagged, p outside the
+support flagged."""
 
 import csv
 import math
@@ -196,9 +199,6 @@ GOOD = ["time,delta_r,delta_s,n", "0,0,0,1000", "0.5,0.1,0,1000", "1,0,0,1000"]
     (GOOD[:2] + ["0.3,0,0,1000"], "the maneuver lasts 0.3 s, shorter than one model step of 0.5 s"),
     (GOOD[:2] + ["0.5,0,5,1000", "1,0,0,1000"],
      "c.csv, line 3: delta_s = 5 rad looks like degrees (|delta_s| > 0.6 rad); name the column delta_s_deg"),
-    (GOOD[:2] + ["0.5,0,0,2000", "1,0,0,1000"],
-     "c.csv, line 3: n = 2000 rpm is outside [-1525, 1525] rpm (the propeller's saturation)"),
-    (GOOD[:2] + ["0.5,0,0,-1600", "1,0,0,1000"], "n = -1600 rpm is outside [-1525, 1525] rpm"),
 ])
 def test_bad_controls_tables_give_one_error_line(saved, tmp_path, capsys, lines, pattern):
     _, run, _ = saved
@@ -267,3 +267,93 @@ def _one_error_line(capsys, code, pattern):
     assert code == 2 and len(err) == 1, err
     assert err[0].startswith("neurofuzzy predict: error: "), err[0]
     assert pattern in err[0], err[0]
+
+
+# --- the commands of the controlled vehicle (the session's command model, Δτ = 0.1 s) --------------------------
+#   step 0 [0, 0.1): 0.05, 0, 1000;  step 1 [0.1, 0.2): δr 0.05 then 0.1 -> 0.075, δs 0 then -0.05 -> -0.025,
+#   n 1000 then 1200 -> 1100;  step 2: 0.1, -0.05, 1200;  steps 3, 4: 0, 0.05, 1100. T = 5 steps.
+COMMANDS = [(0.0, 0.05, 0.0, 1000), (0.15, 0.1, -0.05, 1200), (0.3, 0.0, 0.05, 1100), (0.5, 0.0, 0.0, 0)]
+COMMANDS_BY_HAND = [[0.05, 0.0, 1000.0], [0.075, -0.025, 1100.0], [0.1, -0.05, 1200.0], [0.0, 0.05, 1100.0],
+                    [0.0, 0.05, 1100.0]]
+MODEL_STATES = STATES + ["actual_delta_r", "actual_delta_s", "actual_n"]
+
+
+def _command_rollout(pred, commands, x0, p=None):
+    """The eager rollout of the session's predictor from x0 {name: value} (12 or 15 columns as named)."""
+    n = 15 if "actual_n" in x0 else 12
+    x = torch.zeros(1, n, dtype=torch.float64)
+    for name, v in x0.items():
+        x[0, MODEL_STATES.index(name)] = v
+    pv = pred.fuzzy_nominal.clone().reshape(1, -1) if p is None else p
+    with torch.no_grad():
+        return pred.rollout(x, torch.tensor([commands], dtype=torch.float64), pv)[0].numpy()  # (time + 1, 15)
+
+
+def test_commands_from_x0_without_and_with_the_actuator_states(command_files, tmp_path, capsys):
+    pred = command_files.pred
+    table = _csv(tmp_path / "c.csv", ["time", *CONTROLS], COMMANDS)
+    out = tmp_path / "p12.csv"
+    assert main(["predict", str(command_files.ts), table, "--x0", "z=10,u=1.3", "--out", str(out)]) == 0
+    assert capsys.readouterr().err == ""
+    header, data = _read(out)
+    assert header == ["time", *MODEL_STATES, "in_envelope"]
+    np.testing.assert_allclose(data[:, 0], [0.0, 0.1, 0.2, 0.3, 0.4, 0.5], rtol=0, atol=1e-12)
+    expect = _command_rollout(pred, COMMANDS_BY_HAND, {"z": 10.0, "u": 1.3})
+    np.testing.assert_allclose(data[:, 1:16], expect, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(data[0, 13:16], [0.05, 0.0, 1000.0], rtol=0, atol=1e-12)  # the first command
+    np.testing.assert_array_equal(data[:, 16], 1)
+    # the actuator states given: taken as given
+    given = {"z": 10.0, "u": 1.3, "actual_delta_r": 0.0, "actual_delta_s": 0.0, "actual_n": 800.0}
+    out15 = tmp_path / "p15.csv"
+    assert main(["predict", str(command_files.ts), table, "--x0", ",".join(f"{k}={v}" for k, v in given.items()),
+                 "--out", str(out15)]) == 0
+    _, data15 = _read(out15)
+    np.testing.assert_allclose(data15[:, 1:16], _command_rollout(pred, COMMANDS_BY_HAND, given), rtol=1e-12,
+                               atol=1e-12)
+    assert data15[0, 15] == 800.0 and 800.0 < data15[1, 15] < 1000.0  # the propeller spins up along its lag
+    # some actuator states but not all: one line
+    _one_error_line(capsys, main(["predict", str(command_files.ts), table, "--x0", "u=1.3,actual_n=800", "--out",
+                                  str(tmp_path / "o.csv")]),
+                    "--x0: give all of the actuator states actual_delta_r, actual_delta_s, actual_n or none (then "
+                    "the actuators start at the first command, saturated); got only actual_n")
+
+
+def test_a_command_beyond_saturation_is_saturated_and_flagged(command_files, tmp_path, capsys):
+    """δr 0.4 rad over [0.2, 0.4) s and n 2000 rpm over [0.4, 0.6) s: beyond δ_max = 15° and n_max = 1525 rpm."""
+    rows = [(0.0, 0.0, 0.0, 1000), (0.2, 0.4, 0.0, 1000), (0.4, 0.0, 0.0, 2000), (0.6, 0.0, 0.0, 1000),
+            (0.8, 0.0, 0.0, 0)]
+    out = tmp_path / "sat.csv"
+    assert main(["predict", str(command_files.ts), _csv(tmp_path / "c.csv", ["time", *CONTROLS], rows), "--x0",
+                 "z=10,u=1.3", "--out", str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "neurofuzzy predict: warning: the command delta_r lies beyond its saturation ±0.261799 rad from t = 0.2 s "
+        "(2 of 8 model steps, at most 0.4 rad); the model saturates it as the vehicle does",
+        "neurofuzzy predict: warning: the command n lies beyond its saturation ±1525 rpm from t = 0.4 s "
+        "(2 of 8 model steps, at most 2000 rpm); the model saturates it as the vehicle does",
+        "neurofuzzy predict: warning: the maneuver leaves the training envelope at t = 0.2 s (4 of 9 time points; "
+        "out of range: delta_r, n)"]
+    _, data = _read(out)
+    d = math.radians(15.0)
+    saturated = [[0, 0, 1000], [0, 0, 1000], [d, 0, 1000], [d, 0, 1000], [0, 0, 1525], [0, 0, 1525],
+                 [0, 0, 1000], [0, 0, 1000]]
+    expect = _command_rollout(command_files.pred, saturated, {"z": 10.0, "u": 1.3})
+    # the 0.6 s switch lies 1e-16 s inside step 5 on the float grid: its mean differs from 1525 by ~1e-12 rpm
+    np.testing.assert_allclose(data[:, 1:16], expect, rtol=1e-12, atol=1e-9)
+    assert np.abs(data[:, 13]).max() <= d and data[:, 15].max() <= 1525.0  # the actuators never pass saturation
+    np.testing.assert_array_equal(data[:, 16], [1, 1, 0, 0, 0, 0, 1, 1, 1])
+
+
+def test_p_outside_the_support_is_computed_and_warned_about(command_files, tmp_path, capsys):
+    table = _csv(tmp_path / "c.csv", ["time", *CONTROLS], COMMANDS)
+    out = tmp_path / "far.csv"
+    assert main(["predict", str(command_files.ts), table, "--x0", "z=10,u=1.3", "--p", "C_d=42", "--out",
+                 str(out)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0] == ("neurofuzzy predict: warning: p lies outside the fuzzy support the model was identified on: "
+                      "C_d = 42 (support [0.357, 0.483]); the prediction extrapolates")
+    p = command_files.pred.fuzzy_nominal.clone().reshape(1, -1)
+    p[0, 1] = 42.0
+    np.testing.assert_allclose(_read(out)[1][:, 1:16],
+                               _command_rollout(command_files.pred, COMMANDS_BY_HAND, {"z": 10.0, "u": 1.3}, p),
+                               rtol=1e-12, atol=1e-12)

@@ -23,6 +23,7 @@ from neurofuzzy.data.maneuver_set import load_maneuver_set
 from neurofuzzy.pipeline import RUN_FILES, RunConfig, run_pipeline
 from neurofuzzy.pipeline.report import candidates_of
 from neurofuzzy.pipeline.simulate import make_split, make_splits
+from neurofuzzy.tms.flight import fly
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 from neurofuzzy.tms.scores import score_predictions
 from neurofuzzy.tms.selection import SELECTING, SPLITS, CandidateResult
@@ -182,12 +183,12 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
 @torch.no_grad()
 def _assert_in_reported_tube(model, splits: dict, candidate: dict) -> None:
     """Eq. 7 with the reported s: (x − x̂)ᵀ (s D_add)⁻¹ (x − x̂) ≤ 1 for every ok row and time of every split, x the
-    float64 truth, x̂ the model's rollout in its own dtype; and s is the smallest such scale (the max is 1)."""
+    float64 truth, x̂ the model flown from the commands in its own dtype; and s is the smallest such scale (the max is 1)."""
     dtype = model.anfis.consequent.dtype
     with torch.no_grad():
         for name, split in splits.items():
             d = split.data
-            pred = model.rollout(d.states[:, 0].to(dtype), d.controls.to(dtype), d.params.to(dtype)).double()
+            pred = fly(model, split, dtype=dtype)[..., :12].double()  # from the commands, closed loops flown
             s = candidate["scores"][name]["epsilon"]
             q = ((d.states - pred) ** 2 / (s * split.eps_add_rows()[:, None, :])).sum(-1)[split.ok]  # (ok rows, time)
             assert bool((q <= 1 + 1e-12).all()), (name, float(q.max()))
@@ -221,7 +222,7 @@ def test_a_perfect_prediction_scores_zero(splits):
 def test_moving_a_prediction_away_never_lowers_the_score(splits, selected_model, seed):
     split = splits["validation"]
     d = split.data
-    pred = selected_model.rollout(d.states[:, 0], d.controls, d.params).double()
+    pred = selected_model.rollout(d.states[:, 0], d.controls, d.params)[..., :12].double()
     err = pred - d.states
     base = score_predictions(pred, split).epsilon
     # scaled errors: ε is the max of a quadratic form, so ε(x + λe) = λ² ε(x + e) (a known answer; (x + λe) − x
@@ -243,7 +244,9 @@ def test_moving_a_prediction_away_never_lowers_the_score(splits, selected_model,
 def test_exported_predictor_without_the_package(tiny, splits, selected_model, tmp_path):
     _, out, _, summary = tiny
     test, train = splits["test"].data, splits["train"].data
-    x_in, u_in = train.states[:1, :-1], train.controls[:1]  # a training trajectory: inside by construction
+    # a training trajectory, its 12 states and its commands (the envelope's actuator columns are not given):
+    # inside by construction
+    x_in, u_in = train.states[:1, :-1], train.controls[:1]
     u_rpm, u_rud = u_in.clone(), u_in.clone()
     u_rpm[0, 10, 2] = RPM_OUTSIDE
     u_rud[0, 20, 0] = RUDDER_OUTSIDE
@@ -258,7 +261,8 @@ def test_exported_predictor_without_the_package(tiny, splits, selected_model, tm
         step = torch.export.load(pt2, extra_files=extra).module()
         with torch.no_grad():
             r = m.rollout(d["x0"], d["u"], d["p"])
-            x, xs = d["x0"], [d["x0"]]
+            x = m.initial_state(d["x0"], d["u"][:, 0], d["p"])  # the actuators at the first command
+            xs = [x]
             for k in range(d["u"].shape[1]):  # the one-step program, looped by the caller
                 x = step(x, d["u"][:, k], d["p"])
                 xs.append(x)
@@ -311,9 +315,10 @@ def test_predict_on_the_run_folder(tiny, tmp_path, capsys):
     assert cli_main(["predict", str(out), str(controls), "--x0", "z=10,u=1.4", "--out", str(pred)]) == 0
     lines = pred.read_text().strip().splitlines()
     header = lines[0].split(",")
-    assert header == ["time", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r", "in_envelope"]
+    assert header == ["time", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r", "actual_delta_r",
+                      "actual_delta_s", "actual_n", "in_envelope"]
     table = torch.tensor([[float(v) for v in line.split(",")] for line in lines[1:]], dtype=torch.float64)
-    assert table.shape == (51, 14) and table[-1, 0] == pytest.approx(10.0)  # 10 s / Δτ 0.2 s + the start
+    assert table.shape == (51, 17) and table[-1, 0] == pytest.approx(10.0)  # 10 s / Δτ 0.2 s + the start
     m = torch.jit.load(str(out / "predictor.ts"))
     u = torch.zeros(1, 50, 3, dtype=torch.float64)  # the step means of the held controls: steps 0-19 hold row 1
     u[0, :20] = torch.tensor([0.1, 0.0, 1200.0], dtype=torch.float64)
@@ -323,9 +328,10 @@ def test_predict_on_the_run_folder(tiny, tmp_path, capsys):
     with torch.no_grad():
         want = m.rollout(x0, u, m.fuzzy_nominal[None])[0]
     # the CLI averages the held controls over each step by differences of their integral, which can leave the last
-    # bits of a constant off: the rollouts agree to ~1e-15 m, not bit for bit
-    assert torch.allclose(table[:, 1:13], want, rtol=0, atol=1e-12)
-    assert set(table[:, 13].tolist()) <= {0.0, 1.0}
+    # bits of a constant off: the rollouts agree to ~1e-15 m, not bit for bit (the propeller's ~1200 rpm to a few
+    # of its ulps, hence the relative part)
+    assert torch.allclose(table[:, 1:16], want, rtol=1e-12, atol=1e-12)
+    assert set(table[:, 16].tolist()) <= {0.0, 1.0}
 
 
 # ---------------------------------------------------------------------------------------- 6. config errors

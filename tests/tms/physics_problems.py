@@ -58,9 +58,9 @@ def uniform_params(n: int, g: torch.Generator) -> torch.Tensor:
 
 
 def random_states(n: int, g: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    """States (n, 12) and actual actuator values (n, 3) across the envelope: any position and heading, roll to
+    """Vehicle states (n, 12) and actuator positions (n, 3) across the envelope: any position and heading, roll to
     ±0.3 rad, pitch to ±0.4 rad, surge 0.5-2 m/s, sway/heave to ±0.2 m/s, rates to ±0.2 rad/s, fins to ±15°,
-    600-1500 rpm."""
+    600-1500 rpm (inside every saturation, so they serve as commands too)."""
     def r(*shape):
         return 2 * torch.rand(*shape, generator=g, dtype=F64) - 1
 
@@ -90,18 +90,25 @@ def turn_dive_commands(duration: float, h: float, model_dt: float = 0.1) -> torc
     return torch.cat([coarse[:-1].repeat_interleave(r, 0), coarse[-1:]], 0)
 
 
-def interval_means(values: torch.Tensor, r: int) -> torch.Tensor:
-    """Trapezoidal mean over each run of r fine steps: (batch, N r + 1, k) -> (batch, N, k)."""
-    b, n1, k = values.shape
-    n = (n1 - 1) // r
-    seg = torch.cat([values[:, :-1].reshape(b, n, r, k), values[:, r::r].unsqueeze(2)], 2)  # (b, N, r + 1, k)
-    w = torch.ones(r + 1, dtype=values.dtype)
-    w[0] = w[-1] = 0.5
-    return (seg * (w / r)[None, None, :, None]).sum(2)
+def held_means(commands: torch.Tensor, r: int) -> torch.Tensor:
+    """Mean over each run of r fine steps of zero-order-held commands (the sample at t_k acts over [t_k, t_k+1),
+    as ``simulate`` holds them; the last sample acts after the end): (batch, N r + 1, k) -> (batch, N, k)."""
+    b, n1, k = commands.shape
+    return commands[:, :-1].reshape(b, (n1 - 1) // r, r, k).mean(2)
+
+
+def rk4_lag_error(h: float, lag: float, jump: float, steps: int = 10_000) -> float:
+    """The largest error of classical RK4 at step h on the lag a' = (c − a)/T after a command jump, in closed form:
+    RK4 multiplies a − c by R(z) = 1 + z + z²/2 + z³/6 + z⁴/24 per step (z = −h/T), the exact lag by e^z, so
+    after n steps the error is |jump| · |R(z)ⁿ − e^{nz}|, largest over n."""
+    z = -h / lag
+    R = 1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24
+    return abs(jump) * max(abs(R ** n - math.exp(n * z)) for n in range(1, steps + 1))
 
 
 def piecewise_levels(q: int, duration: float, hold: float, g: torch.Generator) -> torch.Tensor:
-    """Actuator levels (q, k, 3) for k = ceil(duration / hold) holds: fins ±15°/±10°, 600-1500 rpm."""
+    """Command levels (q, k, 3) for k = ceil(duration / hold) holds: fins ±15°/±10°, 600-1500 rpm (inside the
+    saturation)."""
     k = int(math.ceil(duration / hold))
     return torch.stack([math.radians(15) * (2 * torch.rand(q, k, generator=g, dtype=F64) - 1),
                         math.radians(10) * (2 * torch.rand(q, k, generator=g, dtype=F64) - 1),

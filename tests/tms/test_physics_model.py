@@ -16,6 +16,7 @@ import torch
 
 from neurofuzzy.dynamics import remus100, simulate
 from neurofuzzy.tms.data import TrajectoryData
+from neurofuzzy.tms.flight import model_tracks
 from neurofuzzy.tms.physics_fit import fit_physics_model
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, PhysicsModelConfig
 from neurofuzzy.utils.jit import quiet_jit
@@ -112,7 +113,8 @@ def test_balanced_forces_give_zero_accelerations_at_any_p(physics):
     and the roll angle φ balancing the propeller torque against the righting moment z_g W sin φ (K̃ = 0); by
     symmetry and neutral buoyancy Y = Z = M = N = 0. At random p of the support (z_g inside it too) the
     accelerations vanish and a model step moves the vehicle along its heading at u without changing ν or the
-    attitude."""
+    attitude. The physics at fixed actuator positions: the step is given the 12 vehicle states and the trim's
+    actuators a as the command (inside the saturation), i.e. a vehicle trimmed on a, whose actuators stay at a."""
     g = torch.Generator().manual_seed(20)
     b = 16
     p = pp.uniform_params(b, g)
@@ -144,12 +146,14 @@ def test_balanced_forces_give_zero_accelerations_at_any_p(physics):
     mass = physics.mass(p)
     assert float(physics.accelerations(F, mass).abs().max()) < 1e-11  # measured 3e-16
     model = pp.model()
-    x1 = model.step(x, a, p)
+    x1 = model.step(x, a, p)  # (b, 15): the vehicle, then its actuators
+    assert torch.equal(model.step(torch.cat([x, a], 1), a, p), x1)  # the same vehicle with its actuators given
+    assert torch.equal(x1[:, 12:], a)  # a lag at its command does not move: sat(a) + (a − sat(a)) e^{−h/T} = a
     dt = model.dt
     expect = x.clone()
     expect[:, 0] += dt * x[:, 6] * torch.cos(x[:, 5])
     expect[:, 1] += dt * x[:, 6] * torch.sin(x[:, 5])
-    torch.testing.assert_close(x1, expect, rtol=0, atol=1e-10)  # measured 5e-18
+    torch.testing.assert_close(x1[:, :12], expect, rtol=0, atol=1e-10)  # measured 4.6e-18
 
 
 def test_accelerations_are_linear_in_the_force_and_the_mass_is_invertible(physics):
@@ -185,14 +189,19 @@ def test_accelerations_are_linear_in_the_force_and_the_mass_is_invertible(physic
 # --- 3. the zero-gain model against the simulator -----------------------------------------------------------
 def test_zero_gain_model_follows_the_simulator_over_a_maneuver():
     """RK4 of the secant physics at Δτ = 0.1 s (2 substeps) against ``simulate`` at h = 0.02 s (RK4), 20 s,
-    at p0 and at the z_g-upper vertex, the model given the simulator's actuators averaged over each 0.1 s.
+    at p0 and at the z_g-upper vertex, the model given the simulator's commands (held over each 0.1 s, as the
+    simulator holds them) and nothing else: its actuators start at the first command, as the simulator's do
+    (``actuator0``), and follow their saturation and lags inside the model.
 
-    Trajectories 0-1: the turn-and-dive maneuver (commands switch on the 0.1 s grid). The fins lag their
-    commands by T_δ = 0.1 s and the propeller by T_n = 1 s, so the actual actuators move inside each interval
-    and the model holds their mean: that is all of the error (1.36 mm, the same to 1e-7 m at 2, 4 and 8
-    substeps; the simulator at h = 0.01 s moves by 2e-7 m).
-    Trajectories 2-3: constant commands with the actuators started at them, so they are constant: the model
-    then solves the same ODE as the simulator and only the two RK4 errors remain."""
+    Trajectories 0-1: the turn-and-dive maneuver (commands switch on the 0.1 s grid; the fins step by up to 20°
+    and 10°, the propeller by 400 rpm, and lag them by T_δ = 0.1 s and T_n = 1 s). The model moves its actuators
+    along the exact lag; the simulator integrates the lag by RK4 at h, and that RK4 error (in closed form,
+    ``rk4_lag_error``: 2.0e-6 rad rudder, 1.0e-6 rad stern planes, 2.0e-7 rpm) is all that separates the two
+    actuator tracks. The vehicle states then differ by the model's RK4 error: measured 3.1e-6 m (1.1e-7 m at 4
+    substeps, where the simulator's own error at h = 0.02 s shows: 2.1e-7 m at 8 substeps, 2.2e-8 m against
+    ``simulate`` at h = 0.01 s).
+    Trajectories 2-3: constant commands with the actuators started at them, so they are constant: only the two
+    RK4 errors remain."""
     h, duration, r = 0.02, 20.0, 5
     cmd = pp.turn_dive_commands(duration, h)  # (1001, 3)
     const = torch.tensor([math.radians(10), math.radians(4), 1200.0], dtype=F64)
@@ -203,19 +212,33 @@ def test_zero_gain_model_follows_the_simulator_over_a_maneuver():
     x0[:, 2], x0[:, 6] = 10.0, 1.5
     t = torch.arange(int(round(duration / h)) + 1, dtype=F64) * h
     traj = simulate(vehicle, x0, controls, t, method="rk4", actuator0=controls[:, 0], strict=True)
-    ref = traj.states[:, ::r]  # (4, 201, 12) on the model's grid
-    u = pp.interval_means(traj.actuators, r)  # (4, 200, 3)
+    ref, act = traj.states[:, ::r], traj.actuators[:, ::r]  # (4, 201, 12), (4, 201, 3) on the model's grid
+    u = pp.held_means(controls, r)  # (4, 200, 3): the commands, constant over each 0.1 s here
     model = PhysicsFuzzyModel(pp.config(dt=0.1, substeps=2))
     with torch.no_grad():
-        out = model.rollout(ref[:, 0], u, p)
+        out = model.rollout(x0, u, p)  # (4, 201, 15) from the 12 vehicle states
+    assert out.shape == (4, 201, 15)
+    # the actuators: the simulator's RK4 error on each lag after the largest command jump (each jump settles
+    # before the next: rudder every 5 s, stern planes every 6 s, one propeller step), and nothing else — the
+    # error peaks 5 fine steps (fins) and 50 (propeller) after a switch, both on the model's grid, so the
+    # measured error is the bound (to 4e-5 of it); rtol 1e-3 leaves the rounding of the two tracks (~1e-16 rad,
+    # ~1e-13 rpm) far below it
+    veh = remus100()
+    jumps = (cmd[1:] - cmd[:-1]).abs().amax(0)  # (3,) 20°, 10°, 400 rpm
+    bound = torch.tensor([pp.rk4_lag_error(h, float(veh[T]), float(j))
+                          for T, j in zip(("T_delta", "T_delta", "T_n"), jumps)], dtype=F64)
+    lag_err = (out[:2, :, 12:] - act[:2]).abs().amax(dim=(0, 1))
+    torch.testing.assert_close(lag_err, bound, rtol=1e-3, atol=0)  # measured 2.02e-6 rad, 1.01e-6 rad, 2.0e-7 rpm
+    assert float((out[2:, :, 12:] - act[2:]).abs().max()) == 0.0  # held at the command in both
+    out = out[..., :12]
     pos = (out - ref)[..., :3].norm(dim=-1).amax(1)  # (4,) largest position error over 20 s
     effect = (ref[1] - ref[0])[:, :3].norm(dim=-1).max()  # what the z_g vertex does to the maneuver
-    assert float(pos[:2].max()) < 3e-3  # measured 1.36e-3 at p0 and at z_g upper: the actuator means
-    assert float(pos[2:].max()) < 1e-5  # measured 2.7e-7: the model's RK4 error (3.8e-8 at 4 substeps)
-    assert float(effect) > 20 * float(pos[:2].max())  # the z_g vertex moves the path by 0.19 m
-    angles = (out - ref)[:2, :, 3:6].abs().max()
-    assert float(angles) < 1e-3  # measured 3.1e-4 rad
-    assert float((out - ref)[2:, :, 3:].abs().max()) < 1e-4  # angles and velocities, measured 9.3e-6
+    # the RK4 errors (solver tolerances), bounds 3x the measured or more
+    assert float(pos[:2].max()) < 1e-5  # measured 3.1e-6 at p0 and at z_g upper: the model's RK4 error
+    assert float(pos[2:].max()) < 1e-5  # measured 2.7e-7 (3.8e-8 at 4 substeps)
+    assert float(effect) > 1e4 * float(pos.max())  # the z_g vertex moves the path by 0.19 m
+    assert float((out - ref)[:2, :, 3:6].abs().max()) < 1e-5  # measured 1.2e-6 rad
+    assert float((out - ref)[..., 3:].abs().max()) < 1e-4  # angles and velocities, measured 9.3e-6
 
 
 # --- 4. identification --------------------------------------------------------------------------------------
@@ -224,21 +247,24 @@ _DOMINANT = [(0, 3), (0, 4), (1, 0), (2, 2), (2, 4), (3, 1), (3, 5)]
 
 
 def _fit_errors(true, x0, levels, p, dt, hold, duration):
-    """Roll ``true`` out on held actuators, fit a fresh model of the same config on it; the relative RMS
-    errors of the fitted gains on the dominant secants, and of the fitted force corrections Σ_i δ_i ΔF_ij g_ij
-    per force component."""
+    """Roll ``true`` out on held commands, fit a fresh model of the same config on the 12 vehicle states and the
+    commands (as the simulator's data gives them); the relative RMS errors of the fitted gains on the dominant
+    secants, and of the fitted force corrections Σ_i δ_i ΔF_ij g_ij per force component, the secants at the
+    model's actuator positions averaged over each step (where the fit takes them)."""
     u = pp.on_grid(levels, hold, dt, duration)
     t = torch.arange(u.shape[1] + 1, dtype=F64) * dt
     with torch.no_grad():
-        xs = true.rollout(x0, u, p)
+        xs = true.rollout(x0, u, p)  # (q, n + 1, 15)
+    data = TrajectoryData(t=t, states=xs[..., :12], controls=u, params=p)
     fresh = PhysicsFuzzyModel(true.config)
-    fit_physics_model(fresh, TrajectoryData(t=t, states=xs, controls=u, params=p))
+    fit_physics_model(fresh, data)
     q, n = u.shape[:2]
-    x, a = xs[:, :-1].reshape(q * n, 12), u.reshape(q * n, 3)
+    _, means = model_tracks(true.actuators, data, dt)  # (q, n, 3)
+    x, a = xs[:, :-1].reshape(q * n, 15), means.reshape(q * n, 3)
     pr = p[:, None].expand(q, n, p.shape[1]).reshape(q * n, -1)
     with torch.no_grad():
         g_true, g_fit = true.gains(x, pr), fresh.gains(x, pr)
-        _, dF = true.physics.secants(x, a, pr)
+        _, dF = true.physics.secants(x[:, :12], a, pr)
     rel = (g_fit - g_true).square().mean(0).sqrt() / g_true.square().mean(0).sqrt()
     c_true, c_fit = (dF * g_true).sum(1), (dF * g_fit).sum(1)
     force = (c_fit - c_true).square().mean(0).sqrt() / c_true.square().mean(0).sqrt()
@@ -247,19 +273,20 @@ def _fit_errors(true, x0, levels, p, dt, hold, duration):
 
 def test_least_squares_recovers_known_gains_to_first_order_in_the_step():
     """Data from a 1-rule model with known consequents (0.2 N(0, 1) each; premises from a first fit on data
-    of the secant physics), 8 random p of the support, 12 s of actuators held 2 s; a fresh model fitted on
-    them.
+    of the secant physics), 8 random p of the support, 12 s of commands held 2 s (the model's actuators follow
+    them through their lags); a fresh model fitted on the vehicle states and the commands.
 
-    The least squares takes the force residual M̃ (ν(τ+1) − ν̂(τ+1)) / Δτ for Σ_i δ_i ΔF_i(x(τ)) g_i(x(τ)):
-    the gain and secant at the start of the step, their effect on ν linear over it. The data's model
-    re-evaluates both at every RK4 stage, and the correction moves the state inside the step, which the other
-    forces answer (a pitch-rate change enters the heave force as m u q, a yaw-rate change the sway force as
-    m u r). So the fit is exact only as Δτ → 0 and its error is first order in Δτ: at Δτ = 0.1 s (the default)
-    the gains on the dominant secants are recovered to 5-40 % (measured below), and halving Δτ on the same
-    maneuvers halves every error (ratios measured 0.47-0.52; 0.47-0.53 over seeds 40-42). Sway and heave are
-    the weak components: their corrections are small next to the yaw and pitch corrections that leak into
-    them, so their errors depend on the draw (heave 24-117 % over seeds 40-42; 8 % in a run with gains on Z
-    alone), while X, K, M, N stay within 7, 27, 9, 13 % over those seeds."""
+    The least squares takes the force residual M̃ (ν(τ+1) − ν̂(τ+1)) / Δτ for Σ_i δ_i ΔF_i(x(τ), ā) g_i(x(τ)):
+    the gain at the start of the step and the secant at the step's mean actuator positions ā, their effect on ν
+    linear over it. The data's model re-evaluates both at every RK4 stage, and the correction moves the state
+    inside the step, which the other forces answer (a pitch-rate change enters the heave force as m u q, a
+    yaw-rate change the sway force as m u r). So the fit is exact only as Δτ → 0 and its error is first order
+    in Δτ: at Δτ = 0.1 s (the default) the gains on the dominant secants are recovered to 4-36 % (measured
+    below), and halving Δτ on the same maneuvers halves every error (ratios measured 0.47-0.52; 0.47-0.53 over
+    seeds 40-42). Sway and heave are the weak components: their corrections are small next to the yaw and
+    pitch corrections that leak into them, so their errors depend on the draw (heave 26-96 %, sway 18-76 %
+    over seeds 40-42; heave 6-8 % with gains on Z alone), while X, K, M, N stay within 7, 27, 9, 13 % over
+    those seeds."""
     duration, hold = 12.0, 2.0
     g = torch.Generator().manual_seed(40)
     q = 8
@@ -274,18 +301,20 @@ def test_least_squares_recovers_known_gains_to_first_order_in_the_step():
     true = PhysicsFuzzyModel(pp.config(dt=dt, substeps=2))
     with torch.no_grad():
         xs = true.rollout(x0, u, p)
-    fit_physics_model(true, TrajectoryData(t=t, states=xs, controls=u, params=p))
-    x, pr = xs[:, :-1].reshape(-1, 12), p[:, None].expand(q, u.shape[1], 4).reshape(-1, 4)
+    fit_physics_model(true, TrajectoryData(t=t, states=xs[..., :12], controls=u, params=p))
+    x, pr = xs[:, :-1].reshape(-1, 15), p[:, None].expand(q, u.shape[1], 4).reshape(-1, 4)
     with torch.no_grad():
-        assert float(true.gains(x, pr).abs().max()) < 1e-9  # measured 0 (exactly zero residual)
+        # measured 2.2e-12: the fit's own actuator track (e^{−Δτ/T} per step) and the data's (two substeps of
+        # e^{−Δτ/2T}) differ in the last bits (9e-13 rpm, a few ulps), and so does the residual
+        assert float(true.gains(x, pr).abs().max()) < 1e-9
     # known gains
     with torch.no_grad():
         true.anfis.consequent.copy_(0.2 * torch.randn(true.anfis.consequent.shape, generator=g, dtype=F64))
     gain_err, force_err = _fit_errors(true, x0, levels, p, dt, hold, duration)
-    # measured: gains [0.231, 0.080, 0.059, 0.389, 0.051, 0.257, 0.111] in the order of _DOMINANT; force
-    # corrections [0.064, 0.156, 0.241, 0.230, 0.067, 0.107] for X, Y, Z, K, M, N. Bounds 1.4 x measured.
-    gain_bound = torch.tensor([0.33, 0.12, 0.085, 0.55, 0.075, 0.36, 0.16], dtype=F64)
-    force_bound = torch.tensor([0.09, 0.22, 0.34, 0.33, 0.095, 0.15], dtype=F64)
+    # measured: gains [0.226, 0.088, 0.052, 0.356, 0.040, 0.266, 0.097] in the order of _DOMINANT; force
+    # corrections [0.059, 0.177, 0.261, 0.223, 0.070, 0.097] for X, Y, Z, K, M, N. Bounds 1.4 x measured.
+    gain_bound = torch.tensor([0.32, 0.125, 0.073, 0.50, 0.056, 0.37, 0.135], dtype=F64)
+    force_bound = torch.tensor([0.083, 0.25, 0.365, 0.31, 0.098, 0.135], dtype=F64)
     assert bool((gain_err < gain_bound).all()), gain_err
     assert bool((force_err < force_bound).all()), force_err
     # the same gains at Δτ = 0.05 s on the same maneuvers: every error halves (first order in Δτ)
@@ -314,6 +343,7 @@ def test_fit_refuses_data_of_another_step_or_parameter_count():
 
 # --- 5. TorchScript and torch.export ------------------------------------------------------------------------
 def _inputs(b, steps, seed):
+    """x0 (b, 12) of the 12 vehicle states, random commands u (b, steps, 3) inside the saturation, p (b, param)."""
     g = torch.Generator().manual_seed(seed)
     x, _ = pp.random_states(b, g)
     x[:, 3:5] *= 0.3
@@ -324,7 +354,8 @@ def _inputs(b, steps, seed):
 def test_torchscript_file_runs_without_the_package_at_any_batch_size(tmp_path):
     """The right-hand side is traced at one batch size (3 x the force points) by prepare_script; the scripted
     file, loaded where neurofuzzy cannot be imported, must roll out exactly like eager at other batch
-    sizes."""
+    sizes, from the 12 vehicle states (actuators at the first command) and from a 15-column x0 that gives
+    the actuators."""
     model = pp.model(seed=50)
     scripted = copy.deepcopy(model)
     scripted.prepare_script()
@@ -332,6 +363,9 @@ def test_torchscript_file_runs_without_the_package_at_any_batch_size(tmp_path):
         sm = torch.jit.script(scripted)
         torch.jit.save(sm, str(tmp_path / "m.ts"))
     cases = {f"b{b}": _inputs(b, 8, 51 + b) for b in (1, 7)}
+    x, u, p = _inputs(3, 8, 55)
+    a0 = pp.random_states(3, torch.Generator().manual_seed(56))[1]  # actuators away from the first command
+    cases["b3_actuators"] = (torch.cat([x, a0], 1), u, p)
     eager = {}
     with torch.no_grad():
         for k, (x, u, p) in cases.items():
@@ -428,7 +462,7 @@ def test_config_from_dict_refuses_unknown_keys_and_round_trips():
 def test_rollout_is_translation_and_heading_invariant():
     """Shift x0's position by d and turn its heading by a: the path is the old one turned by a about the start
     and shifted by d, ψ is shifted by a, everything else is unchanged (random gains, 10 s of random
-    actuators)."""
+    commands; the actuator columns do not see the shift)."""
     model = pp.model(seed=70)
     x0, u, p = _inputs(3, 100, 71)
     d = torch.tensor([123.0, -45.0, 7.5], dtype=F64)

@@ -42,8 +42,9 @@ def _hparams(acc) -> tuple[dict, int]:
 
 @pytest.fixture(scope="module")
 def polished(tmp_path_factory):
-    """The tiny run's splits and one candidate whose training ε-level (≈ 0.096) is above ε* = 0.05, so eq. 7's
-    polish runs (a few epochs) and the candidate ends inadequate; with a log folder and without one."""
+    """The tiny run's splits and one candidate whose training ε-level (measured 0.0965, flown from the commands)
+    is above ε* = 0.05, so eq. 7's polish runs (a few epochs) and the candidate ends inadequate; with a log
+    folder and without one."""
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("tb")
     variant = root / "polish.toml"

@@ -66,10 +66,16 @@ def test_polish_reduces_the_penalty_of_a_model_that_violates_the_tube():
     vehicle = build_vehicle(cfg.simulation.vehicle)
     fuzzy = build_fuzzy(cfg.simulation, vehicle)
     t = torch.arange(0, 61, dtype=torch.float64) * 0.05  # 3 s
-    batch = draw_maneuvers(cfg.envelope, {"prbs": 1, "zigzag": 1}, t, seed=3)
+    # seed 1: the prbs steps the propeller by 562 rpm and the zig-zag switches its rudder inside the 3 s, so the
+    # actuators lag their commands (by up to 535 rpm and 0.19 rad) and the polish's windows start with the
+    # model's own actuators mid-lag; the laws sample every Δτ, as in a run
+    batch = draw_maneuvers(cfg.envelope, {"prbs": 1, "zigzag": 1}, t, seed=1)
     values, roles = split_parameters(fuzzy, 2, 5)
-    ms = simulate_maneuver_set(vehicle, fuzzy, values, batch, roles=roles, nominal_index=0, store_every=0.1)
-    split = make_split("train", ms, cfg)
+    ms = simulate_maneuver_set(vehicle, fuzzy, values, batch, roles=roles, nominal_index=0, store_every=0.1,
+                               law_period=cfg.tms.dt)
+    lag = (ms.actuators - ms.commands).abs().amax(dim=(0, 1, 2))  # (control,)
+    assert float(lag[0]) > 0.1 and float(lag[2]) > 100.0
+    split = make_split("train", ms, cfg)  # controls: the commands
     model = PhysicsFuzzyModel(model_config(vehicle.to_dict(), fuzzy.names, fuzzy.lower, fuzzy.nominal, fuzzy.upper,
                                            n_rules=1, dt=cfg.tms.dt, substeps=1))
     fit_physics_model(model, split.data)
@@ -77,5 +83,5 @@ def test_polish_reduces_the_penalty_of_a_model_that_violates_the_tube():
         model.anfis.consequent.add_(0.5)
     report = polish_physics_model(model, split, epsilon_star=0.05, epochs=15, lr=0.05, horizon=10, windows=8)
     assert report.ran and report.excess_before > 0
-    # measured on this case: the penalty falls from 5.07 to 0.081 in 15 steps
+    # measured on this case: the penalty falls from 3.21 to 0.032 in 15 steps
     assert report.excess_after < 0.5 * report.excess_before
