@@ -145,36 +145,33 @@ def load_models(run: Path, summary: dict, fingerprint: str) -> dict:
 
 @torch.no_grad()
 def predict(model, grid: dict, params: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
-    """Fly every (maneuver, vector) row from the commands: the open-loop maneuvers' rows in one ``rollout`` batch,
-    the closed-loop maneuvers' rows together with their laws (rebuilt from the maneuver table) closed around the
-    model, fed to ``step`` (the run flies the same two batches, so on its machine the numbers agree bit for bit):
-    -> (maneuver, vector, time, 12)."""
+    """Fly every (maneuver, vector) row from the commands, all rows in one batch: with no closed-loop maneuver one
+    ``rollout``; else step by step, the open-loop rows on their recorded commands and the closed-loop maneuvers'
+    rows on their laws (rebuilt from the maneuver table) reading the model's state, fed to ``step`` (the run flies
+    the same batch, so on its machine the numbers agree bit for bit): -> (maneuver, vector, time, 12)."""
     from neurofuzzy.dynamics.library import ManeuverBatch
 
     M, W, T1, n_x = grid["states"].shape
     x0 = grid["states"][:, :, 0].reshape(M * W, n_x).to(dtype)
     u = grid["controls"].reshape(M * W, T1 - 1, -1).to(dtype)
     p = params.repeat(M, 1).to(dtype)  # rows maneuver-major
-    out = torch.empty(M * W, T1, n_x, dtype=dtype)
     batch = ManeuverBatch.from_dict(grid["maneuvers"])
     closed = [m for m, c in enumerate(batch.closed_loop) if c]
-    rows = {key: (torch.tensor(ms)[:, None] * W + torch.arange(W)).reshape(-1) if ms else torch.zeros(0, dtype=torch.long)
-            for key, ms in (("closed", closed), ("open", [m for m in range(M) if m not in closed]))}
-    if rows["open"].numel():
-        r = rows["open"]
-        out[r] = model.rollout(x0[r], u[r], p[r])[..., :12]
-    if closed:
-        r, law = rows["closed"], batch.subset(closed).law(W)
-        x = x0[r]
-        c = law(float(grid["t"][0]), x, torch.zeros_like(x[:, :3]))  # the actuators start at the first command
-        x = model.initial_state(x, c, p[r])
-        xs = [x[:, :12]]
-        for k in range(T1 - 1):
-            if k:
-                c = law(float(grid["t"][k]), x[:, :12], x[:, 12:15])
-            x = model.step(x, c, p[r])
-            xs.append(x[:, :12])
-        out[r] = torch.stack(xs, 1)
+    if not closed:
+        return model.rollout(x0, u, p)[..., :12].reshape(M, W, T1, n_x)
+    rows = (torch.tensor(closed)[:, None] * W + torch.arange(W)).reshape(-1)
+    law = batch.subset(closed).law(W)
+    c = u[:, 0].clone()
+    c[rows] = law(float(grid["t"][0]), x0[rows], torch.zeros_like(x0[rows, :3]))  # actuators start there
+    x = model.initial_state(x0, c, p)
+    xs = [x[:, :12]]
+    for k in range(T1 - 1):
+        if k:
+            c = u[:, k].clone()
+            c[rows] = law(float(grid["t"][k]), x[rows, :12], x[rows, 12:15])
+        x = model.step(x, c, p)
+        xs.append(x[:, :12])
+    out = torch.stack(xs, 1)
     return out.reshape(M, W, T1, n_x)
 
 

@@ -56,16 +56,22 @@ def closed_loop_laws(maneuvers: dict | None, n_vectors: int) -> list[tuple[torch
     return [(rows, batch.subset(closed).law(n_vectors))]
 
 
-def _fly_closed(model: Any, law: Any, t: torch.Tensor, x0: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-    """The law closed around the model for ``t.numel() - 1`` steps: -> (batch, time, 15)."""
-    x = x0[:, :12]
-    u = law(float(t[0]), x, torch.zeros_like(x[:, :3]))  # the actuators start at the first command
-    x = model.initial_state(x0, u, p)
+def _fly_joint(model: Any, laws: list, t: torch.Tensor, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor
+               ) -> torch.Tensor:
+    """Every row in one batch of ``step`` calls: the rows of each law get its commands, computed from the model's
+    predicted state at every step (the first with the actuators at zero: they start at that command), the other
+    rows their recorded commands ``u``: -> (batch, time, 15). One batch costs what one open-loop rollout costs."""
+    c = u[:, 0].clone()
+    for rows, law in laws:
+        c[rows] = law(float(t[0]), x0[rows, :12], torch.zeros_like(x0[rows, :3])).to(c.dtype)
+    x = model.initial_state(x0, c, p)
     xs = [x]
     for k in range(t.numel() - 1):
         if k:
-            u = law(float(t[k]), x[:, :12], x[:, 12:15])
-        x = model.step(x, u, p)
+            c = u[:, k].clone()
+            for rows, law in laws:
+                c[rows] = law(float(t[k]), x[rows, :12], x[rows, 12:15]).to(c.dtype)
+        x = model.step(x, c, p)
         xs.append(x)
     return torch.stack(xs, 1)
 
@@ -86,15 +92,12 @@ def fly_data(model: Any, data: Any, maneuvers: dict | None, n_vectors: int, *, d
     (maneuver-major) and its maneuver table (``None``: every row open loop on its recorded commands)."""
     dtype = dtype or data.states.dtype
     x0, u, p = data.states[:, 0].to(dtype), data.controls.to(dtype), data.params.to(dtype)
+    laws = closed_loop_laws(maneuvers, n_vectors)
+    if laws:  # the laws need the model's state at every step: all rows fly together, step by step
+        return _fly_joint(model, laws, data.t, x0, u, p).to(dtype)
     out = torch.empty(data.n_batch, data.n_steps + 1, 15, dtype=dtype)
-    closed = torch.zeros(data.n_batch, dtype=torch.bool)
-    for rows, law in closed_loop_laws(maneuvers, n_vectors):
-        closed[rows] = True
-        out[rows] = _fly_closed(model, law, data.t, x0[rows], p[rows]).to(dtype)
-    open_rows = torch.nonzero(~closed).flatten()
-    for a in range(0, open_rows.numel(), chunk):
-        r = open_rows[a:a + chunk]
-        out[r] = model.rollout(x0[r], u[r], p[r]).to(dtype)
+    for a in range(0, data.n_batch, chunk):
+        out[a:a + chunk] = model.rollout(x0[a:a + chunk], u[a:a + chunk], p[a:a + chunk]).to(dtype)
     return out
 
 
