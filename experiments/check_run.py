@@ -46,7 +46,11 @@ bit for bit (the same float64 D_add, the same rollouts in one batch, float32 run
 recomputing elsewhere: another BLAS, thread count or batch composition reorders sums, and ε (a squared,
 D_add-scaled difference of large states, e.g. x ≈ 100 m against an error of centimetres) amplifies that. Rolling
 the tiny test run's float32 model out one row at a time instead of in one batch moves its ε by 1.5e-6 relative
-(hence 1e-5); the same in float64 moves it by ~1e-14 (1e-6 is ample). A tampered or stale claim is off by far
+(hence 1e-5); the same in float64 moves it by ~1e-14 (1e-6 is ample). Another CPU's kernels
+(``ATEN_CPU_CAPABILITY``) move a float32 run by more: the default run made in float32 on an AVX-512 machine and
+recomputed under ``default`` / ``avx2`` differed by up to 1.8e-3 / 5.6e-5 relative (a worst deviation of 4 mm,
+600 float32 steps of a position near 100 m), 11 / 2 of its 203 claims outside 1e-5; which is why runs are float64
+by default (the same claims agree to 1e-6 under every kernel setting). A tampered or stale claim is off by far
 more. The models roll out in the run's dtype and are judged against the stored float64 truth, as the run judges
 them; ATOL = 1e-12 only lets exact zeros compare.
 """
@@ -331,16 +335,21 @@ def check_infosets(chk: Checker, claimed, grid: dict, pred: torch.Tensor, ms, ep
     grid_of = f"{M} × {K}"
     chk.same("information sets: maneuvers and checked times", grid_of if same_grid else (list(ms.names), t.tolist()),
              grid_of if same_grid else (claimed["maneuver_names"], claimed["times"]))
+    # what derives from the ellipsoids is an iterative solver's (tol 1e-4), each J1 certified within 2e-3 of its
+    # optimum below: another CPU's kernels may stop it at another iterate within that gap (measured: 1.2e-5 relative
+    # under ATEN_CPU_CAPABILITY=default on the default run, bit for bit on the machine that made it), so these rows
+    # agree to twice the certified gap (a ratio of two J1s), not to the rollouts' rtol
+    rtol_e = max(chk.rtol, 4e-3)
     for key, r in (("j1_ratio", torch.where(finite[:, None], j1[1] / j1[0], inf)),
                    ("semi_axis_ratio", torch.where(finite[:, None], axis[1] / axis[0], inf)),
                    ("inclusion_j1", j1[0])):
         chk.check(f"information sets: {key} (min, median, max × {M})",
                   [v for m in range(M) for v in _over_time(r[m])],
-                  [claimed[key][m][s] for m in range(M) for s in ("min", "median", "max")])
+                  [claimed[key][m][s] for m in range(M) for s in ("min", "median", "max")], rtol_e)
     worst = c_model.amax(1)
-    chk.check(f"information sets: containment level (× {M})", worst.tolist(), claimed["containment"])
+    chk.check(f"information sets: containment level (× {M})", worst.tolist(), claimed["containment"], rtol_e)
     chk.check(f"information sets: true nominal's level (× {M})", c[1].amax(1).tolist(),
-              claimed["inclusion_containment"])
+              claimed["inclusion_containment"], rtol_e)
     chk.same("information sets: time of each containment level", t[c_model.argmax(1)].tolist(),
              claimed["containment_time"])
     chk.same(f"information sets: contained (c ≤ {claimed['scale']:g})",

@@ -181,9 +181,11 @@ class TMSConfig:
                "3: also the centre and the edge and face midpoints)", "unit": ""})
     proximity_refine: int = field(default=1, metadata={
         "doc": "rounds of compass search after that grid (eq. 8)", "unit": ""})
-    dtype: str = field(default="float32", metadata={
+    dtype: str = field(default="float64", metadata={
         "doc": "floating-point type of the model's rollouts, its scores and the exported predictor "
-               "(identification is in float64): float32 or float64", "unit": ""})
+               "(identification is in float64): float64 (the default: a 600-step float32 rollout carries ~1e-3 "
+               "relative rounding in its deviations, which another CPU's kernels change, at about the same cost "
+               "here) or float32", "unit": ""})
     threads: int = field(default=1, metadata={
         "doc": "torch threads for the model-space stages (tms, eq. 8, export, report; 0: leave torch's own "
                "setting); the simulation and the information sets choose theirs by the work", "unit": ""})

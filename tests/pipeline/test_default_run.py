@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import pytest
-import torch
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -46,10 +45,11 @@ def test_training_states_lie_in_the_tube_around_the_predictions_at_the_reported_
 
     model = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "selected.pt"))
     d, dt = split.data, model.z_mean.dtype
-    with torch.no_grad():
-        pred = model.rollout(d.states[:, 0].to(dt), d.controls.to(dt), d.params.to(dt)).double()
+    from neurofuzzy.tms.flight import fly
+
+    pred = fly(model, split, dtype=dt)[..., :12].double()  # from the commands, the closed loops around the model
     q = ((d.states - pred).square() / split.eps_add_rows()[:, None, :]).sum(-1)[split.ok]
-    # inside, and s is the smallest such scale; 1e-6 relative: the float32 model rolled out here in one batch of the
+    # inside, and s is the smallest such scale; 1e-6 relative: the float64 model flown here in one batch of the
     # whole split, as the run scored it (measured: equal to the last digit), with room for another BLAS's ordering
     assert float(q.max()) <= s * (1 + 1e-6) and float(q.max()) >= s * (1 - 1e-6)
     assert s <= summary["epsilon_star"]

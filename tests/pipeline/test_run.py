@@ -162,8 +162,9 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
     sel["scores"]["test"]["epsilon"] *= 1 + 1e-4  # 100 × the tolerance, far below what the table shows
     (tampered / RUN_FILES["summary"]).write_text(json.dumps(bad, indent=2))
     infosets = json.loads((out / RUN_FILES["infosets"]).read_text())
-    infosets["j1_ratio"][0]["median"] *= 1 + 1e-4
-    infosets["containment"][-1] *= 1 + 1e-4
+    # 1e-2: above the 4e-3 that the ellipsoid-derived rows allow (an iterative solver's certified gap, twice)
+    infosets["j1_ratio"][0]["median"] *= 1 + 1e-2
+    infosets["containment"][-1] *= 1 + 1e-2
     (tampered / RUN_FILES["infosets"]).write_text(json.dumps(infosets))
     good_p, bad_p = _check_run(out), _check_run(tampered)  # both at once: each is seconds of rollouts
     good, bad_out = good_p.communicate(timeout=120), bad_p.communicate(timeout=120)
