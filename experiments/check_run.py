@@ -477,8 +477,10 @@ def main(argv=None) -> int:
         print(f"check_run: error: {args.run}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
     print("\n".join(chk.rows))
-    print(f"{len(chk.rows) - chk.bad} of {len(chk.rows)} claims reproduce (largest relative difference "
-          f"{chk.worst:.2g})" + (f"; {chk.bad} MISMATCH" if chk.bad else ""))
+    unchecked = sum(row.startswith("--") for row in chk.rows)  # a bound no solver could make: not a mismatch
+    print(f"{len(chk.rows) - chk.bad - unchecked} of {len(chk.rows)} claims reproduce (largest relative difference "
+          f"{chk.worst:.2g})" + (f"; {unchecked} unchecked" if unchecked else "")
+          + (f"; {chk.bad} MISMATCH" if chk.bad else ""))
     return 1 if chk.bad else 0
 
 

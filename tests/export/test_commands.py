@@ -105,8 +105,10 @@ def test_the_alpha_tube_from_a_vehicle_only_x0(command_files):
     assert lo.shape == hi.shape == (1, 2, 4, 15)
     torch.testing.assert_close(lo[:, 1], nominal, rtol=0, atol=0)  # α = 1: the nominal p0 alone
     torch.testing.assert_close(hi[:, 1], nominal, rtol=0, atol=0)
-    torch.testing.assert_close(lo[0, 0, 0, 12], torch.tensor(LOWER[4], dtype=F64), rtol=1e-15, atol=0)
-    torch.testing.assert_close(hi[0, 0, 0, 12], torch.tensor(UPPER[4], dtype=F64), rtol=1e-15, atol=0)
+    # the saturated rudder at t = 0 is the support's δ_max end, clipped exactly; 1e-14 (~45 ulps) leaves room for
+    # an α-cut point computed as p' + α (p0 − p') by another kernel
+    torch.testing.assert_close(lo[0, 0, 0, 12], torch.tensor(LOWER[4], dtype=F64), rtol=1e-14, atol=0)
+    torch.testing.assert_close(hi[0, 0, 0, 12], torch.tensor(UPPER[4], dtype=F64), rtol=1e-14, atol=0)
 
 
 def test_saturation_is_flagged_at_each_vehicles_limits(command_files):
