@@ -18,9 +18,9 @@ from neurofuzzy.pipeline import RunConfig, default_config_path
 from neurofuzzy.utils import read_toml, write_toml
 
 ROOT = Path(__file__).resolve().parents[1]
-# The fingerprint of the built-in run before the defaults were moved out of default.toml: its checkpoints and the
-# README's figures belong to it.
-BUILTIN_FINGERPRINT = "1c1e378f1231c808"
+# The fingerprint of the built-in run (its checkpoints and the README's figures belong to it); it changed from
+# 1c1e378f1231c808 when tms.dtype's default became float64.
+BUILTIN_FINGERPRINT = "cd44026eded3c97d"
 
 
 def _config_dataclasses() -> set[type]:
