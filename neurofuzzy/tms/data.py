@@ -20,7 +20,7 @@ from typing import Sequence
 
 import torch
 
-__all__ = ["TrajectoryData"]
+__all__ = ["TrajectoryData", "check_model_data"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,3 +99,14 @@ class TrajectoryData:
         m = None if self.membership is None else self.membership[idx]
         return replace(self, states=self.states[idx], controls=self.controls[idx], params=self.params[idx],
                        membership=m, nominal_index=None)
+
+
+def check_model_data(data: TrajectoryData, n_params: int, dt: float) -> None:
+    """The identification data a command model of the vehicle needs: 12 states, 3 commands, ``n_params``
+    parameters, on the model's step ``dt`` (ValueError saying what differs)."""
+    if data.n_params != n_params or data.n_states != 12 or data.n_controls != 3:
+        raise ValueError(f"data has (states, controls, params) = ({data.n_states}, {data.n_controls}, "
+                         f"{data.n_params}); the model needs (12, 3, {n_params})")
+    step = float(data.t[1] - data.t[0])
+    if abs(step - dt) > 1e-6 * dt:
+        raise ValueError(f"data step {step:g} s differs from the model step {dt:g} s; resample the data")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import torch
 
 from neurofuzzy.anfis import get_rule_initialiser, solve_least_squares
-from neurofuzzy.tms.data import TrajectoryData
+from neurofuzzy.tms.data import TrajectoryData, check_model_data
 from neurofuzzy.tms.flight import model_tracks
 from neurofuzzy.tms.identify import _scale, one_step_samples, set_premises
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
@@ -53,12 +53,7 @@ def fit_physics_model(model: PhysicsFuzzyModel, data: TrajectoryData, *, ridge: 
                       ) -> float:
     """Premises and consequents of ``model`` from the one-step samples of ``data`` (on the model's time grid), in
     place; returns the relative RMS of the force residual left after the fit (1 = the secants alone)."""
-    if data.n_params != model.n_params or data.n_states != 12 or data.n_controls != 3:
-        raise ValueError(f"data has (states, controls, params) = ({data.n_states}, {data.n_controls}, "
-                         f"{data.n_params}); the model needs (12, 3, {model.n_params})")
-    step = float(data.t[1] - data.t[0])
-    if abs(step - model.dt) > 1e-6 * model.dt:
-        raise ValueError(f"data step {step:g} s differs from the model step {model.dt:g} s; resample the data")
+    check_model_data(data, model.n_params, model.dt)
     dtype = model.z_mean.dtype
     # the controls are commands: the model's own actuator positions along them (no simulator state is read)
     states, means = model_tracks(model.actuators, data.to(dtype), model.dt)

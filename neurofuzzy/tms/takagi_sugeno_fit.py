@@ -39,7 +39,7 @@ from torch import nn
 from torch.nn.utils import parametrize
 
 from neurofuzzy.anfis import get_rule_initialiser
-from neurofuzzy.tms.data import TrajectoryData
+from neurofuzzy.tms.data import TrajectoryData, check_model_data
 from neurofuzzy.tms.flight import model_tracks
 from neurofuzzy.tms.takagi_sugeno import TakagiSugenoModel
 from neurofuzzy.tms.tube_penalty import tube_level
@@ -129,12 +129,7 @@ def fit_takagi_sugeno(model: TakagiSugenoModel, data: TrajectoryData, *, ridge: 
     controls), in place; returns the relative RMS of the one-step increments left after the fit (per output, then
     averaged: 1 = the mean increment alone). ``init=None`` keeps the model's premises (and m_z, s_z) as they are
     and fits the consequents alone."""
-    if data.n_params != model.n_params or data.n_states != 12 or data.n_controls != 3:
-        raise ValueError(f"data has (states, controls, params) = ({data.n_states}, {data.n_controls}, "
-                         f"{data.n_params}); the model needs (12, 3, {model.n_params})")
-    step = float(data.t[1] - data.t[0])
-    if abs(step - model.dt) > 1e-6 * model.dt:
-        raise ValueError(f"data step {step:g} s differs from the model step {model.dt:g} s; resample the data")
+    check_model_data(data, model.n_params, model.dt)
     dtype = model.theta.dtype
     data = data.to(dtype)
     x, am, p, dnu = _samples(model, data, max_samples, seed)
