@@ -12,8 +12,9 @@ vehicle states, then the 3 actuator positions it carries itself), ``initial_stat
   table (:meth:`~neurofuzzy.dynamics.library.ManeuverBatch.law`); the simulator's laws sample every Δτ, so truth and
   model see the same law at the same rate.
 
-``replay=True`` flies every maneuver open loop on its recorded commands (a figure kept beside, and the training
-windows of eq. 7's polish, which need no law).
+``replay=True`` flies every maneuver open loop on its recorded commands (what a closed-loop maneuver's recorded
+commands alone give; no report prints it yet). Eq. 7's polish trains on windows of the recorded commands through
+``rollout`` (a window needs no law) and judges its result by the flight above.
 
 Shape:
     predictions (batch, time, 15) in the split's row order (m · W + w); commands (batch, time - 1, control)
