@@ -1,6 +1,6 @@
-"""Wall time of `neurofuzzy run` on its built-in default (issue 6 target: <= 3 minutes on a 2-core machine).
+"""Wall time of `neurofuzzy run` on its built-in default (target: <= 90 s on a 2-core machine with no other job).
 
-    python benchmarks/run.py [--runs 3] [--threads 1 2] [--config CONFIG.toml]
+    python benchmarks/run.py [--runs 3] [--threads 1 2] [--config CONFIG.toml] [--load]
 
 Without ``--config`` this times what ``neurofuzzy run --out DIR`` runs: the built-in default
 (``neurofuzzy/pipeline/default.toml``, the maneuver-library model of the controlled REMUS 100,
@@ -9,8 +9,8 @@ Without ``--config`` this times what ``neurofuzzy run --out DIR`` runs: the buil
 Each run goes into a fresh temporary folder (nothing is resumed or cached between runs; the inductor cache is not
 used: the pipeline runs eager). Prints the total and the per-stage seconds of every run (the stages from the run's
 ``run.json`` "seconds"), then per thread count the median total wall time, the median seconds of each stage,
-and the ratio of the median total to the 180 s target and to the first thread count's median (the baseline of
-this run).
+and the ratio of the median total to the 90 s target and to the first thread count's median (the baseline of
+this run). ``--load`` keeps one core busy with another process throughout (a user's busy machine).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import tempfile
 import time
 from dataclasses import replace
@@ -25,7 +26,10 @@ from pathlib import Path
 
 from neurofuzzy.pipeline import RunConfig, run_pipeline
 
-TARGET_S = 180.0
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import busy_core, load_line  # noqa: E402
+
+TARGET_S = 90.0
 
 
 def _stage_seconds(tmp: str, fallback: dict) -> dict:
@@ -44,25 +48,17 @@ def one_run(cfg) -> dict:
         result = run_pipeline(cfg, tmp, progress=False, echo=None)
         total = time.perf_counter() - start
         stages = _stage_seconds(tmp, result.seconds)
-    rules = None if result.selected is None else result.selected.rules
+    selected = None if result.selected is None else result.selected.name
     trained = sum(r.kind == "candidate" for r in result.results)
-    return {"total_s": round(total, 2), "stages_s": stages, "selected_rules": rules, "trained": trained}
+    return {"total_s": round(total, 2), "stages_s": stages, "selected": selected, "trained": trained}
 
 
 def with_threads(base, threads: int):
     return replace(base, tms=replace(base.tms, threads=threads))
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=1)
-    ap.add_argument("--threads", type=int, nargs="+", default=[1])
-    ap.add_argument("--config", default=None, help="run config (default: the built-in one)")
-    args = ap.parse_args(argv)
-    base = RunConfig.from_toml(args.config)
-    what = "built-in default" if args.config is None else args.config
-    print(f"timing `neurofuzzy run` on the {what}", flush=True)
-    medians, stage_medians = {}, {}
+def _time_all(args, base, medians: dict, stage_medians: dict) -> None:
+    """Every thread count's runs: their medians into ``medians`` and ``stage_medians``."""
     for threads in args.threads:
         cfg = with_threads(base, threads)
         runs = []
@@ -70,11 +66,28 @@ def main(argv=None) -> int:
             r = one_run(cfg)
             runs.append(r)
             print(f"threads={threads} run {i + 1}: {r['total_s']:.1f} s  stages {r['stages_s']}  "
-                  f"selected C={r['selected_rules']} ({r['trained']} candidates trained)", flush=True)
+                  f"selected {r['selected']} ({r['trained']} candidates trained)", flush=True)
         medians[threads] = statistics.median(r["total_s"] for r in runs)
         stages = list(dict.fromkeys(s for r in runs for s in r["stages_s"]))
         stage_medians[threads] = {s: round(statistics.median(r["stages_s"].get(s, 0.0) for r in runs), 2)
                                   for s in stages}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1])
+    ap.add_argument("--config", default=None, help="run config (default: the built-in one)")
+    ap.add_argument("--load", action="store_true", help="keep one core busy with another process")
+    args = ap.parse_args(argv)
+    base = RunConfig.from_toml(args.config)
+    what = "built-in default" if args.config is None else args.config
+    print(f"timing `neurofuzzy run` on the {what}", flush=True)
+    print(load_line(), flush=True)
+    medians, stage_medians = {}, {}
+    with busy_core(args.load):
+        _time_all(args, base, medians, stage_medians)
+    print(load_line(), flush=True)
     first = medians[args.threads[0]]
     report = {str(k): {"median_s": v, "stages_median_s": stage_medians[k], "vs_target": round(v / TARGET_S, 3),
                        "vs_baseline": round(v / first, 3)}

@@ -18,8 +18,11 @@ Independent of the code that made the claims: this script reads the split files 
    split's maneuver table, reading the model's state at every model step and fed to ``step``: this script's own
    loop), with its value per maneuver, on the vertices and on the random draws, against ``summary.json``'s
    ``candidates``;
-4. the selection rule (the first candidate in (rules, parameters) order with ε ≤ ε* on train, holdout_vectors and
-   validation) against ``summary.json``'s ``selected`` and each candidate's ``adequate``;
+4. each candidate's counted flops per vehicle-step (``neurofuzzy.tms.cost.count_flops`` on the rebuilt model)
+   against its ``cost``; the selection rule (the first candidate in (flops, rules, parameters) order with ε ≤ ε*
+   on train, holdout_vectors and validation) against ``summary.json``'s ``selected`` and each candidate's
+   ``adequate``; the scale of complexity (for each ε of ``scale_of_complexity``, the first candidate in that order
+   whose recomputed ε-levels on the selecting splits are ≤ ε);
 5. the test ε-level of ``predictor.ts`` (``torch.jit.load``, the shipped artifact, flown the same way through its
    own ``initial_state``/``step``/``rollout``) against the selected candidate's and the predictor's own
    ``epsilon_level``;
@@ -124,26 +127,28 @@ def epsilon_levels(pred: torch.Tensor, true: torch.Tensor, eps_add: torch.Tensor
 # ------------------------------------------------------------------------------------------------- models
 def load_models(run: Path, summary: dict, fingerprint: str) -> dict:
     """name -> model (``initial_state``, ``step``, ``rollout``) for every candidate and baseline whose model this
-    script can rebuild."""
-    from neurofuzzy.tms.baselines import ARXModel, MLPModel
+    script can rebuild: each from its checkpoint by its class (``neurofuzzy.tms.model_classes``), the secant
+    baseline as a physics candidate's structure with g = 0."""
+    from neurofuzzy.tms.model_classes import model_from_payload
     from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, PhysicsModelConfig
     from neurofuzzy.train import load_checkpoint
 
-    models, last = {}, None  # last: a candidate's payload (the secant baseline is its structure with g = 0)
+    models, physics = {}, None  # physics: a physics candidate's payload (the secant baseline is its structure, g = 0)
     for c in summary["candidates"]:
-        if c["kind"] == "candidate":
-            path = run / "checkpoints" / f"candidate_C{c['rules']}.pt"
-            last = load_checkpoint(path, fingerprint=fingerprint)["model"]  # weights_only loading
-            models[c["name"]] = PhysicsFuzzyModel.from_payload(last).eval()
-        elif c["name"] == "secant physics" and last is not None:
-            config = PhysicsModelConfig.from_dict({**last["model_config"], "n_rules": 1})
-            secant = PhysicsFuzzyModel(config, dtype=last["state_dict"]["anfis.consequent"].dtype)
-            models[c["name"]] = secant.eval()
-        elif c["name"] in ("ARX", "MLP"):
-            payload = load_checkpoint(run / "checkpoints" / f"baseline_{c['name'].lower()}.pt",
-                                      fingerprint=fingerprint)["model"]
-            cls = {"ARXModel": ARXModel, "MLPModel": MLPModel}[payload["model_class"]]
-            models[c["name"]] = cls.from_payload(payload).eval()
+        path = run / "checkpoints" / f"{c.get('checkpoint') or ''}.pt"
+        if not c.get("checkpoint") or not path.is_file():
+            continue
+        payload = load_checkpoint(path, fingerprint=fingerprint)["model"]  # weights_only loading
+        if payload is None:
+            continue
+        models[c["name"]] = model_from_payload(payload).eval()
+        if c.get("model_class") == "PhysicsFuzzyModel":
+            physics = payload
+    secant = next((c for c in summary["candidates"] if c["name"] == "secant physics"), None)
+    if secant is not None and physics is not None:
+        config = PhysicsModelConfig.from_dict({**physics["model_config"], "n_rules": 1})
+        models["secant physics"] = PhysicsFuzzyModel(config, dtype=physics["state_dict"]["anfis.consequent"].dtype
+                                                     ).eval()
     return models
 
 
@@ -518,14 +523,30 @@ def check(run: Path, rtol: float | None) -> Checker:
         for split in SPLITS if c["name"] in eps else ():
             for key in ("epsilon", "per_maneuver", "vertices", "random", "worst_deviation", "rows"):
                 chk.check(f"{c['name']}: {split} {key}", eps[c["name"]][split][key], c["scores"][split][key])
+    from neurofuzzy.tms.cost import count_flops
+
+    train_params = load_maneuver_set(run / "train.pt").params  # S_p: its vertices are the support's ends
+    lower, upper = train_params.amin(0).tolist(), train_params.amax(0).tolist()
+    for c in summary["candidates"]:
+        if c["name"] in models and (c.get("cost") or {}).get("flops") is not None:
+            chk.same(f"{c['name']}: counted flops per vehicle-step", count_flops(models[c["name"]], lower, upper),
+                     c["cost"]["flops"])
     cands = sorted((c for c in summary["candidates"] if c["kind"] == "candidate"),
-                   key=lambda c: (c["rules"], c["parameters"]))
+                   key=lambda c: ((c.get("cost") or {}).get("flops", math.inf), c["rules"], c["parameters"]))
+
+    def level(c) -> float:  # the largest ε-level over the selecting splits (inf when one is not finite)
+        v = [eps[c["name"]][s]["epsilon"] for s in SELECTING]
+        return max(v) if all(math.isfinite(x) for x in v) else math.inf
+
     for c in cands:
         adequate = all(eps[c["name"]][s]["epsilon"] <= eps_star for s in SELECTING)
         chk.same(f"{c['name']}: adequate (ε ≤ ε* = {eps_star:g})", adequate, c["adequate"])
     selected = next((c["name"] for c in cands if all(eps[c["name"]][s]["epsilon"] <= eps_star
                                                      for s in SELECTING)), None)
-    chk.same("selected (first adequate)", selected, summary["selected"])
+    chk.same("selected (first adequate, cheapest first)", selected, summary["selected"])
+    for row in summary.get("scale_of_complexity") or []:
+        pick = next((c["name"] for c in cands if level(c) <= row["epsilon"]), None)
+        chk.same(f"scale of complexity at ε = {row['epsilon']:g}", pick, row["selected"])
     ts = run / "predictor.ts"
     if selected is None:
         chk.same("no predictor.ts without a selected model", ts.exists(), False)

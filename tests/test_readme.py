@@ -64,8 +64,8 @@ def test_pipeline_and_predictor_snippets(in_tmp, capsys, tiny_run):
     exec(compile(code.replace("RunConfig.from_toml()", f"RunConfig.from_toml({str(TINY)!r})"),
                  "README pipeline", "exec"), scope)
     assert scope["result"].selected is not None
-    printed = capsys.readouterr().out.split("\n")[-2].split()
-    assert printed[0] == scope["result"].selected.name and float(printed[1]) > 0
+    printed = capsys.readouterr().out.split("\n")[-2]  # "<selected name> <its test ε-level>"
+    assert printed.startswith(scope["result"].selected.name + " ") and float(printed.split()[-1]) > 0
     run = in_tmp / "out" / "python_run"
     assert (run / "predictor.ts").is_file() and (run / "predictor.pt2").is_file()
     assert sorted(p.name for p in (in_tmp / "out").iterdir()) == ["python_run"]  # not the first command's out/run

@@ -29,9 +29,11 @@ from neurofuzzy.dynamics import STATE_NAMES
 from neurofuzzy.dynamics.library import KINDS, Envelope
 from neurofuzzy.utils import read_toml
 
-__all__ = ["RunConfig", "LibraryConfig", "TubeConfig", "TMSConfig", "ReportConfig", "default_config_path"]
+__all__ = ["RunConfig", "LibraryConfig", "TubeConfig", "TMSConfig", "ReportConfig", "default_config_path", "ts_specs"]
 
 BASELINES = ("arx", "mlp")
+OPTIONAL_BASELINES = ("secant",)
+TS_FEATURES = ("linear", "physical")
 
 
 def _counts(d: Any, where: str) -> dict[str, int]:
@@ -129,13 +131,35 @@ class TubeConfig:
         return d
 
 
+def _ts_spec(spec: Any) -> tuple[str, int]:
+    """("features", rules) of one ``tms.takagi_sugeno`` entry "features:rules"."""
+    text = str(spec)
+    features, sep, rules = text.partition(":")
+    if not sep or features not in TS_FEATURES or not rules.strip().isdigit() or int(rules) < 1:
+        raise ConfigError(f"tms.takagi_sugeno: each entry is \"features:rules\" with features one of "
+                          f"{', '.join(TS_FEATURES)} and rules >= 1, got {text!r}")
+    return features, int(rules)
+
+
+def ts_specs(tms: "TMSConfig") -> tuple[tuple[str, int], ...]:
+    """The Takagi–Sugeno candidates of a model space as (features, rules)."""
+    return tuple(_ts_spec(s) for s in tms.takagi_sugeno)
+
+
 @dataclass(frozen=True)
 class TMSConfig:
-    """The candidates (rule counts of the physics-structured fuzzy model) and how they are identified."""
+    """The candidates of the target model space (Takagi–Sugeno models and the physics-structured fuzzy model) and
+    how they are identified."""
 
-    rules: tuple[int, ...] = field(default=(1, 2, 4), metadata={
-        "doc": "rule counts C of the candidates (the target model space): every one is fitted and scored, and the "
-               "complexity principle selects the smallest adequate one", "unit": ""})
+    takagi_sugeno: tuple[str, ...] = field(default=("linear:1", "physical:1", "physical:2", "physical:4"), metadata={
+        "doc": "the Takagi–Sugeno candidates (eq. 2 read literally: the rules' local affine consequents are the "
+               "model), each \"features:rules\": features linear (A ξ + B ā + G p + d) or physical (the products the "
+               "vehicle's forces are made of, and the fuzzy parameters' carriers), rules C >= 1", "unit": ""})
+    rules: tuple[int, ...] = field(default=(1,), metadata={
+        "doc": "rule counts C of the physics-structured candidates (nominal physics, the fuzzy parameters' secants, "
+               "TSK gains: the top of the scale of complexity; [] for none). Every candidate is fitted and scored; "
+               "the complexity principle selects the cheapest adequate one (counted flops per vehicle-step)",
+        "unit": ""})
     epsilon_star: float = field(default=0.25, metadata={
         "doc": "ε*, the required ε-level: a candidate is adequate when s = max over w, τ of "
                "(x̂ − x)ᵀ D_add⁻¹ (x̂ − x) ≤ ε* on the train, holdout_vectors and validation splits (eq. 7)",
@@ -161,8 +185,9 @@ class TMSConfig:
         "doc": "how the premises' centres and widths start for C > 1: kmeans, fcm (fuzzy c-means) or "
                "subtractive clustering of the scheduling variables", "unit": ""})
     baselines: tuple[str, ...] = field(default=BASELINES, metadata={
-        "doc": "baselines scored beside the candidates (the nominal ODE and the secant physics always are), each "
-               "driven by the commands through the actuators' lags and tuned on the validation split: arx "
+        "doc": "baselines scored beside the candidates (the nominal ODE always is), each driven by the commands "
+               "through the actuators' lags: secant (the physics-structured candidates' structure without rules, "
+               "g = 0: what their rules add) and, tuned on the validation split, arx "
                "(increments linear in the states, actuators, p and physical products; features, frame and ridge "
                "chosen on validation) and mlp (a tanh network of the body-velocity increments with the kinematics "
                "integrated; width and checkpoint chosen on validation)",
@@ -176,6 +201,14 @@ class TMSConfig:
         "unit": ""})
     polish_lam: float = field(default=10.0, metadata={
         "doc": "λ, the weight of the tube penalty in the polish loss", "unit": ""})
+    rules_min_gain: float = field(default=0.02, metadata={
+        "doc": "a physics-structured candidate keeps its rules only when they remove at least this share of the "
+               "secants' force residual on the training data (its fit's message says how much they remove); "
+               "below it the rules do no measurable work and are dropped (g = 0: the secant physics alone, "
+               "cheaper to evaluate); 0 keeps them always", "unit": ""})
+    refine_epochs: int = field(default=40, metadata={
+        "doc": "epochs of the Takagi–Sugeno candidates' refinement on rollout windows under eq. 7's tube penalty, "
+               "after their one-step least squares (0: none)", "unit": ""})
     proximity_points: int = field(default=2, metadata={
         "doc": "grid points per parameter searched in each α-cut box for eq. 8's inf and sup (2: the vertices; "
                "3: also the centre and the edge and face midpoints)", "unit": ""})
@@ -195,9 +228,15 @@ class TMSConfig:
 
     def __post_init__(self) -> None:
         rules = tuple(integer(r, "tms.rules", low=1) for r in self.rules)
-        if not rules or len(set(rules)) != len(rules):
+        if len(set(rules)) != len(rules):
             raise ConfigError(f"tms.rules: give distinct rule counts >= 1, got {list(self.rules)}")
         object.__setattr__(self, "rules", tuple(sorted(rules)))
+        specs = tuple(_ts_spec(s) for s in self.takagi_sugeno)
+        if len(set(specs)) != len(specs):
+            raise ConfigError(f"tms.takagi_sugeno: give each \"features:rules\" once, got {list(self.takagi_sugeno)}")
+        object.__setattr__(self, "takagi_sugeno", tuple(f"{f}:{c}" for f, c in specs))
+        if not rules and not specs:
+            raise ConfigError("the target model space is empty: give tms.rules or tms.takagi_sugeno")
         real(self.epsilon_star, "tms.epsilon_star", low=0.0, low_open=True)
         real(self.dt, "tms.dt", low=0.0, low_open=True)
         integer(self.substeps, "tms.substeps", low=1)
@@ -210,11 +249,13 @@ class TMSConfig:
         integer(self.max_samples, "tms.max_samples", low=100)
         choice(self.rule_init, ("kmeans", "fcm", "subtractive"), "tms.rule_init")
         for b in self.baselines:
-            choice(b, BASELINES, "tms.baselines")
+            choice(b, BASELINES + OPTIONAL_BASELINES, "tms.baselines")
         object.__setattr__(self, "baselines", tuple(self.baselines))
         integer(self.mlp_epochs, "tms.mlp_epochs", low=1)
         choice(self.dtype, ("float32", "float64"), "tms.dtype")
         integer(self.polish_epochs, "tms.polish_epochs", low=0)
+        integer(self.refine_epochs, "tms.refine_epochs", low=0)
+        real(self.rules_min_gain, "tms.rules_min_gain", low=0.0, high=1.0)
         integer(self.proximity_points, "tms.proximity_points", low=2)
         integer(self.proximity_refine, "tms.proximity_refine", low=0)
         real(self.polish_lam, "tms.polish_lam", low=0.0)

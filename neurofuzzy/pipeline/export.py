@@ -45,6 +45,17 @@ class ExportedPredictor:
     files: tuple[str, ...]  # relative to the run folder
 
 
+#: what the predictor's metadata says its model is, by class
+MODEL_DESCRIPTIONS = {
+    "PhysicsFuzzyModel": "physics-structured fuzzy model (neurofuzzy.tms.physics_model): RK4 of the nominal physics "
+                         "with the fuzzy parameters' secants and TSK gains, the actuators' saturation and lags in "
+                         "front of it",
+    "TakagiSugenoModel": "Takagi-Sugeno fuzzy model (neurofuzzy.tms.takagi_sugeno): rules with local affine "
+                         "consequents in the states, the actuators and p (eq. 2), the kinematics integrated exactly "
+                         "by the midpoint rule, the actuators' saturation and lags in front of it",
+}
+
+
 def training_envelope(split, actuators: Any, dt: float) -> dict[str, list[float]]:
     """Ranges of the ok training trajectories (``FuzzyPredictor``'s ``envelope`` argument): the 12 vehicle states,
     the 3 actuator positions of the model's ``actuators`` (:class:`~neurofuzzy.tms.actuators.ActuatorLags`) along
@@ -67,16 +78,16 @@ def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
     the one in its result (else ValueError naming the checkpoint)."""
     import torch
 
+    from neurofuzzy.tms.model_classes import model_from_payload
     from neurofuzzy.tms.model_space import RESULT_KIND
-    from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
     from neurofuzzy.tms.scores import score_model
     from neurofuzzy.tms.selection import REPORTING
     from neurofuzzy.train import load_checkpoint
 
     sel, cfg = space.selected, ctx.config
-    path = ctx.path("checkpoints") / f"candidate_C{sel.rules}.pt"
+    path = ctx.path("checkpoints") / f"{sel.checkpoint}.pt"
     ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=cfg.fingerprint())
-    model = PhysicsFuzzyModel.from_payload(ck["model"]).eval()
+    model = model_from_payload(ck["model"]).eval()
     dtype = getattr(torch, cfg.tms.dtype)
     split = REPORTING
     got, want = score_model(model, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
@@ -104,9 +115,8 @@ def make_predictor(ctx: RunContext, data: Datasets, space: ModelSpaceResult, mod
         epsilon_level=scores.get("test", float("nan")), epsilon_star=cfg.tms.epsilon_star, rules=result.rules,
         envelope=training_envelope(data.splits.train, model.actuators, cfg.tms.dt),
         extra_metadata={"vehicle": data.train.vehicle.get("name", ""),
-                        "model": "physics-structured fuzzy model (neurofuzzy.tms.physics_model): RK4 of the nominal "
-                                 "physics with the fuzzy parameters' secants and TSK gains, the actuators' "
-                                 "saturation and lags in front of it",
+                        "model": MODEL_DESCRIPTIONS.get(type(model).__name__, type(model).__name__),
+                        "model_class": type(model).__name__, "candidate": result.name,
                         "epsilon_levels": scores, "epsilon_level_split": "test",
                         "envelope_config": cfg.envelope.to_dict(),
                         "invariant_states": list(INVARIANT_STATES)}).eval()
@@ -144,9 +154,9 @@ def load(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ExportedPr
 def predictor_from_selected(ckpt: dict) -> Any:
     """The predictor of a run's ``selected.pt`` (its model, metadata and envelope as exported)."""
     from neurofuzzy.export import FuzzyPredictor
-    from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
+    from neurofuzzy.tms.model_classes import model_from_payload
 
-    return FuzzyPredictor.from_metadata(PhysicsFuzzyModel.from_payload(ckpt), ckpt["predictor_metadata"]).eval()
+    return FuzzyPredictor.from_metadata(model_from_payload(ckpt), ckpt["predictor_metadata"]).eval()
 
 
 def predictor_from_checkpoint(path: str | os.PathLike) -> tuple[Any, int]:

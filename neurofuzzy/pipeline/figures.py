@@ -21,38 +21,42 @@ _MEANING = {"x": "north", "y": "east", "z": "depth", "phi": "roll", "theta": "pi
 
 
 def complexity_figure(summary: dict, path: Path) -> Path:
-    """ε-level of every candidate on every split against its rule count (log scale), ε*, each baseline's test
-    ε-level as a horizontal line of its own style, inadequate candidates crossed and the selected one ringed."""
+    """Two panels. Left: the ε-level of every candidate on every split against its counted cost (flops per
+    vehicle-step, log scale), ε*, each baseline's test ε-level as a horizontal line of its own style, inadequate
+    candidates crossed and the selected one ringed. Right: the scale of complexity, the cost of the simplest
+    candidate adequate at each ε (``summary["scale_of_complexity"]``), ε* marked."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
 
     from neurofuzzy.utils import save_png
 
-    fig, ax = plt.subplots(figsize=(10, 4.8))
-    cands = sorted((r for r in summary["candidates"] if r["kind"] == "candidate"), key=lambda r: r["rules"])
-    rules = [r["rules"] for r in cands]
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(14, 5.2), gridspec_kw={"width_ratios": [1.25, 1]})
+    cands = sorted((r for r in summary["candidates"] if r["kind"] == "candidate"),
+                   key=lambda r: r.get("cost", {}).get("flops", math.inf))
+    cost = [float(r.get("cost", {}).get("flops", float("nan"))) for r in cands]
     marks = {"train": "o-", "holdout_vectors": "s-", "validation": "^-", "test": "D--"}
     for s in SPLITS:
         eps = [_finite(r["scores"].get(s, {}).get("epsilon")) for r in cands]
         role = "reports" if s == REPORTING else "selects"
-        ax.plot(rules, eps, marks[s], label=f"candidates on {s} ({role})")
+        ax.plot(cost, eps, marks[s], label=f"candidates on {s} ({role})")
     eps_all = [[_finite(r["scores"].get(s, {}).get("epsilon")) for s in SPLITS] for r in cands]
     worst = [max((e for e in row if math.isfinite(e)), default=float("nan")) for row in eps_all]
-    lost = [c for c, row in zip(rules, eps_all) if not all(math.isfinite(e) for e in row)]
+    lost = [c for c, row in zip(cost, eps_all) if not all(math.isfinite(e) for e in row)]
     if lost:  # a rollout that diverged: its ε-level is inf (null in summary.json), drawn at the top edge
         ax.plot(lost, [0.97] * len(lost), "k^", ms=8, ls="none", transform=ax.get_xaxis_transform(),
                 label="ε not finite on a split (a rollout diverged), at the top edge")
-    bad = [(c, w) for r, c, w in zip(cands, rules, worst) if r["status"] != "adequate"]
+    bad = [(c, w) for r, c, w in zip(cands, cost, worst) if r["status"] != "adequate"]
     if bad:
         ax.plot([c for c, _ in bad], [w for _, w in bad], "kx", ms=11, mew=2, ls="none",
                 label="inadequate: ε > ε* on a selecting split (✕ at its largest ε)")
+    for r, c, w in zip(cands, cost, worst):
+        ax.annotate(r["name"], (c, w), textcoords="offset points", xytext=(4, 6), fontsize=7)
     sel = next((r for r in cands if r["name"] == summary["selected"]), None)
     if sel is not None:
-        ax.plot([sel["rules"]], [worst[cands.index(sel)]], "o", ms=16, mfc="none", mec="k", mew=1.5, ls="none",
-                label=f"selected: {sel['name']}, the first adequate candidate")
+        ax.plot([cost[cands.index(sel)]], [worst[cands.index(sel)]], "o", ms=16, mfc="none", mec="k", mew=1.5,
+                ls="none", label=f"selected: {sel['name']}, the cheapest adequate candidate")
     base = [r for r in summary["candidates"] if r["kind"] == "baseline"
             and r["scores"].get(REPORTING, {}).get("epsilon") is not None]
     styles = [(":", "0.3"), ("-.", "tab:brown"), ((0, (5, 2)), "tab:purple"), ((0, (1, 3)), "tab:olive"),
@@ -62,15 +66,43 @@ def complexity_figure(summary: dict, path: Path) -> Path:
         ax.axhline(r["scores"][REPORTING]["epsilon"], ls=ls, lw=1.2, color=colour,
                    label=f"baseline {r['name']} on test")
     ax.axhline(summary["epsilon_star"], color="red", lw=1.2, label=f"ε* = {summary['epsilon_star']:g} (required)")
+    ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("rules C of the candidate (count)")
+    ax.set_xlabel("cost of the candidate: counted floating-point operations per vehicle-step (flops)")
     ax.set_ylabel("ε-level s (dimensionless, in D_add units)")
-    ax.set_title(f"Scale of complexity: ε-level of each candidate per split (ε* = {summary['epsilon_star']:g})",
-                 fontsize=11)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+    ax.set_title(f"ε-level of each candidate per split against its cost (ε* = {summary['epsilon_star']:g})",
+                 fontsize=10)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, frameon=False)
+    _scale_panel(ax2, summary, {r["name"]: c for r, c in zip(cands, cost)})
     fig.tight_layout()
     return save_png(fig, path)
+
+
+def _scale_panel(ax, summary: dict, cost: dict) -> None:
+    """The scale of complexity: the counted cost of the simplest candidate adequate at ε, against ε (log-log)."""
+    rows = summary.get("scale_of_complexity") or []
+    eps = [r["epsilon"] for r in rows]
+    picks = [r["selected"] for r in rows]
+    y = [cost.get(p, float("nan")) if p is not None else float("nan") for p in picks]
+    ax.step(eps, y, where="post", color="tab:blue", lw=1.5)
+    ax.plot(eps, y, "o", color="tab:blue", ms=5, label="simplest candidate adequate at ε* = ε")
+    none = [e for e, p in zip(eps, picks) if p is None]
+    if none:
+        ax.plot(none, [0.03] * len(none), "kx", ms=8, ls="none", transform=ax.get_xaxis_transform(),
+                label="no candidate adequate at ε")
+    last = None
+    for e, p, c in zip(eps, picks, y):
+        if p is not None and p != last:
+            ax.annotate(p, (e, c), textcoords="offset points", xytext=(3, 7), fontsize=8)
+        last = p
+    ax.axvline(summary["epsilon_star"], color="red", lw=1.2,
+               label=f"the configured ε* = {summary['epsilon_star']:g}: {summary['selected'] or 'none'}")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("required ε-level ε (dimensionless)")
+    ax.set_ylabel("cost of the model it buys (flops per vehicle-step)")
+    ax.set_title("Scale of complexity: what each ε* buys", fontsize=10)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
 
 
 def _finite(v) -> float:

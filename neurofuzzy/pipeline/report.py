@@ -10,6 +10,7 @@ run's own files.
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,7 +24,7 @@ from neurofuzzy.pipeline.proximity import ProximityResult
 from neurofuzzy.pipeline.simulate import Datasets
 from neurofuzzy.tms.infoset_agreement import InfosetAgreement
 from neurofuzzy.tms.model_space import ModelSpaceResult
-from neurofuzzy.tms.selection import REPORTING, SELECTING, SPLITS, CandidateResult
+from neurofuzzy.tms.selection import REPORTING, SELECTING, SPLITS, CandidateResult, scale_of_complexity
 
 __all__ = ["Report", "run", "load", "build_summary", "candidates_of", "table_markdown", "final_line", "SELECTION_RULE",
            "SUMMARY_FORMAT", "GLOSSARY", "glossary_markdown"]
@@ -43,12 +44,17 @@ class Report:
     def candidates(self) -> list[CandidateResult]:
         return candidates_of(self.document)
 
-SELECTION_RULE = ("Candidates are ordered by complexity (rules, then parameters). A candidate is adequate when its "
+SELECTION_RULE = ("Candidates are ordered by complexity: the floating-point operations of one vehicle-step, "
+                  "counted from the aten operations of the model's step (the same on every run and machine), then "
+                  "rules, then parameters; the measured time per vehicle-step is reported beside, never used to "
+                  "order. A candidate is adequate when its "
                   "ε-level is ≤ ε* on the training set (the training maneuvers × all of S_p, every vertex "
                   "included), on held-out parameter vectors (the training maneuvers × draws from the support) and on "
                   "the validation maneuvers (drawn from the envelope with another seed, × the nominal, every vertex "
-                  "of the support and random draws). The first adequate candidate is selected. Its ε-level on the "
-                  "test maneuvers (a third seed, never used to fit or select) is the figure reported for it.")
+                  "of the support and random draws). The first (cheapest) adequate candidate is selected. Its "
+                  "ε-level on the test maneuvers (a third seed, never used to fit or select) is the figure reported "
+                  "for it. The scale of complexity lists, for ε from 0.05 to 1000, the candidate this rule selects "
+                  "at ε* = ε.")
 
 EPSILON_TEXT = ("ε-level s = max over maneuvers, parameter vectors and times of (x̂ − x)ᵀ D_add⁻¹ (x̂ − x): x the "
                 "simulated vehicle, x̂ the model flown from the same x(0) by the same commands and the same p (an "
@@ -91,9 +97,9 @@ GLOSSARY: tuple[tuple[str, str], ...] = (
     ("status", "`adequate`: a candidate whose ε-level is ≤ ε* on train, holdout_vectors and validation; "
      "`inadequate`: a candidate above ε* on at least one of them (a rollout that diverged counts as above); "
      "`baseline`: a reference model that is scored on every split but never selected (the nominal ODE: the "
-     "vehicle simulated at p0 whatever p is; secant physics: the candidates' structure without rules; ARX; MLP). "
-     "The selected model is the first adequate candidate in the order of rules, then parameters; its test "
-     "ε-level is the figure reported for it."),
+     "vehicle simulated at p0 whatever p is; secant physics: the physics candidates' structure without rules; ARX; "
+     "MLP). The selected model is the first adequate candidate in the order of counted flops per vehicle-step, "
+     "then rules, then parameters; its test ε-level is the figure reported for it."),
     ("verdict", "the selected model against the nominal ODE on the test maneuvers: useful when its test ε-level "
      "is below the nominal ODE's and, on every test maneuver, its ε-level ÷ the nominal ODE's (the worst ratio is "
      "printed) is < 1. Otherwise `NOT USEFUL`: on some test maneuver ignoring the uncertainty (simulating p0) "
@@ -202,6 +208,7 @@ def build_summary(ctx: RunContext, data: Datasets, space: ModelSpaceResult, prox
         "selecting_splits": list(SELECTING), "reporting_split": REPORTING,
         "candidates": [r.to_json() for r in space.results],
         "selected": None if sel is None else sel.name,
+        "scale_of_complexity": scale_of_complexity(space.results),
         "final": None if sel is None else {"split": REPORTING, "epsilon_level": sel.epsilon(REPORTING),
                                             "vertices": sel.scores[REPORTING].vertices,
                                             "random": sel.scores[REPORTING].random},
@@ -229,17 +236,33 @@ def _fmt(v: Any) -> str:
 
 
 def table_markdown(summary: dict) -> str:
-    head = ("| model | rules | parameters | ε train (S_p) | ε held-out vectors | ε validation | ε test | ε test, "
-            "vertices | status |\n|---|---|---|---|---|---|---|---|---|\n")
+    head = ("| model | class | rules | parameters | flops / vehicle-step | μs / vehicle-step, B = 1 | B = 256 | "
+            "ε train (S_p) | ε held-out vectors | ε validation | ε test | ε test, median over maneuvers | "
+            "ε test, vertices | status |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
     rows = []
     for r in summary["candidates"]:
-        sc = r["scores"]
+        sc, cost = r["scores"], r.get("cost") or {}
         eps = [_fmt(sc.get(s, {}).get("epsilon")) for s in SPLITS]
+        per = [math.inf if v is None else v for v in sc.get(REPORTING, {}).get("per_maneuver", [])]
+        median = _fmt(statistics.median(per)) if per else "–"
         vert = _fmt(sc.get(REPORTING, {}).get("vertices"))
         name = f"**{r['name']}**" if r["name"] == summary["selected"] else r["name"]
-        rows.append(f"| {name} | {'–' if r['rules'] is None else r['rules']} | {r['parameters']} | "
-                    f"{' | '.join(eps)} | {vert} | {r['status']} |")
+        flops = "–" if cost.get("flops") is None else f"{cost['flops']:,.0f}"
+        rows.append(f"| {name} | {r.get('model_class') or '–'} | {'–' if r['rules'] is None else r['rules']} | "
+                    f"{r['parameters']} | {flops} | {_fmt(cost.get('us_b1'))} | {_fmt(cost.get('us_b256'))} | "
+                    f"{' | '.join(eps)} | {median} | {vert} | {r['status']} |")
     return head + "\n".join(rows) + "\n"
+
+
+def scale_markdown(summary: dict) -> str:
+    """The scale of complexity as a table: ε, the candidate selected at ε* = ε, its cost."""
+    cost = {r["name"]: (r.get("cost") or {}).get("flops") for r in summary["candidates"]}
+    lines = ["| ε | simplest adequate candidate | its flops / vehicle-step |", "|---|---|---|"]
+    for row in summary.get("scale_of_complexity") or []:
+        pick = row["selected"]
+        lines.append(f"| {row['epsilon']:g} | {pick or '(none)'} | "
+                     f"{'–' if pick is None or cost.get(pick) is None else f'{cost[pick]:,.0f}'} |")
+    return "\n".join(lines) + "\n"
 
 
 def report_markdown(summary: dict) -> str:
@@ -254,9 +277,14 @@ def report_markdown(summary: dict) -> str:
              "this run's tube in the vehicle's units.", "", "## Selection rule", "", summary["selection_rule"], "",
              "## ε-level", "", summary["epsilon_definition"], "", "## Scale of complexity", "",
              table_markdown(summary), "",
-             "The nominal ODE predicts p0's trajectory whatever p is; the secant physics is the candidates' structure "
-             "without rules. Each candidate's `message` in summary.json says how much of the force residual its "
-             "rules remove.", "", "## Data", ""]
+             "flops: counted per vehicle-step (the complexity order); μs: measured per vehicle-step of an eager "
+             "50-step rollout on one thread at B vehicles (this machine, this run: reported, not used to order). "
+             "The nominal ODE predicts p0's trajectory whatever p is; the secant physics (when listed) is the "
+             "physics candidates' structure without rules. Each candidate's `message` in summary.json says how it "
+             "was identified and refined.", "",
+             f"The simplest candidate adequate at each ε (the paper's {{a : s(a/a⁰) ≤ ε}}); at the configured "
+             f"ε* = {summary['epsilon_star']:g}: **{sel or 'none'}**.", "", scale_markdown(summary), "",
+             "## Data", ""]
     for name, info in summary["splits"].items():
         lines.append(f"- `{name}`: {len(info['maneuvers'])} maneuvers ({', '.join(info['kinds'])}) × "
                      f"{info['vectors']} parameter vectors {info['roles']}, {info['steps']} steps of {info['dt']:g} s"
@@ -296,9 +324,10 @@ def report_markdown(summary: dict) -> str:
                   "vectors span a flat cloud in 12-D; points at 1e-3 of a tube half-width around its centre keep "
                   "the ellipsoid finite, and a ratio test with a known answer shows they do not bias J1)."]
     lines += ["", "![ε-level against complexity](tms_complexity.png)", "",
-              "In the complexity figure each split is one line over the candidates' rule counts (log scale), each "
-              "baseline's test ε-level a horizontal line, ε* the red line; a ✕ marks an inadequate candidate, a "
-              "ring the selected one.", "",
+              "In the complexity figure (left) each split is one line over the candidates' counted cost (flops per "
+              "vehicle-step, log scale), each baseline's test ε-level a horizontal line, ε* the red line; a ✕ marks "
+              "an inadequate candidate, a ring the selected one. Right: the scale of complexity, the cost of the "
+              "simplest candidate adequate at each ε, the configured ε* the red line.", "",
               "![A test maneuver: the inclusion and the model](fuzzy_trajectories.png)", "",
               "In the trajectory figure the grey lines are the simulated vehicle at the nominal, the vertices and the "
               "random draws of p (the inclusion); the shaded bands are the selected model's α-level tube (its "

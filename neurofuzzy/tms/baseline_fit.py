@@ -25,13 +25,14 @@ from typing import Any, Callable, Sequence
 
 import torch
 
-from neurofuzzy.tms.baseline_models import (REGRESSOR_STATES, STATE_NAMES, ARXModel, BaselineConfig, MLPModel,
+from neurofuzzy.tms.baseline_models import (_N_LINEAR, _N_PHYSICAL, FEATURES, REGRESSOR_STATES, STATE_NAMES, ARXModel,
+                                            BaselineConfig, MLPModel, n_features,
                                             _CommandBaseline)
 from neurofuzzy.tms.data import TrajectoryData
 from neurofuzzy.tms.flight import model_tracks
 from neurofuzzy.utils.threads import intra_op_threads
 
-__all__ = ["fit_arx", "fit_arx_path", "fit_mlp", "init_mlp", "MLPTraining", "MLPTrainer"]
+__all__ = ["fit_arx", "fit_arx_path", "fit_arx_grid", "fit_mlp", "init_mlp", "MLPTraining", "MLPTrainer"]
 
 _N_VEHICLE, _PSI = 12, 5
 _CHUNK = 100_000  # one-step rows per chunk of the Gram matrix
@@ -158,10 +159,51 @@ def fit_arx_path(data: TrajectoryData, *, vehicle: dict, param_names: Sequence[s
         return _fit_arx_path(data, vehicle, param_names, features, frame, ridges, max_rows, seed)
 
 
+def fit_arx_grid(data: TrajectoryData, *, vehicle: dict, param_names: Sequence[str] | None = None,
+                 features: Sequence[str] = ("physical_p",), frames: Sequence[str] = ("kinematic",),
+                 ridges: Sequence[float] = (1e-4,), max_rows: int = 100_000, seed: int = 0
+                 ) -> dict[tuple[str, str], list[ARXModel]]:
+    """{(feature set, frame): one :class:`ARXModel` per relative ridge in ``ridges``} from one pass over the rows
+    (one Gram matrix for all: the feature sets are nested and Δν is part of Δʰ; see :func:`fit_arx`)."""
+    if not ridges or any(not r >= 0 for r in ridges):
+        raise ValueError(f"ridges must be >= 0 (at least one), got {list(ridges)}")
+    if not features or not frames:
+        raise ValueError("give at least one feature set and one frame")
+    with intra_op_threads(data.n_batch):  # one thread for these small operations (neurofuzzy.utils.threads)
+        return _fit_arx_grid(data, vehicle, param_names, tuple(features), tuple(frames), ridges, max_rows, seed)
+
+
 @torch.no_grad()
 def _fit_arx_path(data: TrajectoryData, vehicle: dict, param_names: Sequence[str] | None, features: str,
                   frame: str, ridges: Sequence[float], max_rows: int, seed: int) -> list[ARXModel]:
-    cfg = _config(data, vehicle, param_names, features=features, frame=frame)
+    return _fit_arx_grid(data, vehicle, param_names, (features,), (frame,), ridges, max_rows, seed)[(features, frame)]
+
+
+def _columns(features: str, superset: str, n_params: int) -> list[int]:
+    """The columns of ``features``'s regressors inside those of the larger ``superset`` (the feature sets are
+    nested: linear ⊂ physical ⊂ physical_p, each column normalised on its own)."""
+    n_base = {"linear": _N_LINEAR, "physical": _N_LINEAR + _N_PHYSICAL}
+    sup_base = n_base.get(superset, _N_LINEAR + _N_PHYSICAL)
+    own = n_base.get(features, _N_LINEAR + _N_PHYSICAL)
+    if features == superset:
+        return list(range(n_features(superset, n_params)))
+    return list(range(own)) + list(range(sup_base, sup_base + n_params))
+
+
+@torch.no_grad()
+def _fit_arx_grid(data: TrajectoryData, vehicle: dict, param_names: Sequence[str] | None,
+                  features: Sequence[str], frames: Sequence[str], ridges: Sequence[float], max_rows: int,
+                  seed: int) -> dict[tuple[str, str], list[ARXModel]]:
+    """Every (feature set, frame) for every ridge from one pass over the rows: the regressors of the largest
+    feature set and the increments of the widest frame (Δν is the last six columns of Δʰ) give one Gram matrix
+    and right-hand side, whose blocks are each structure's (the same rows, the same per-column normalisation as
+    a separate fit: equal up to the rounding of the sums)."""
+    for f in features:
+        if f not in FEATURES:
+            raise ValueError(f"unknown features {f!r}; valid: {list(FEATURES)}")
+    superset = max(features, key=FEATURES.index)
+    wide = "heading" if "heading" in frames else frames[0]
+    cfg = _config(data, vehicle, param_names, features=superset, frame=wide)
     model = ARXModel(cfg, dtype=torch.float64)
     tr = _tracks(model, data)
     idx = _sample(tr, int(max_rows), seed)
@@ -174,17 +216,33 @@ def _fit_arx_path(data: TrajectoryData, vehicle: dict, param_names: Sequence[str
         phi = torch.cat([model.regressors(x[:, :_N_VEHICLE], a, p), torch.ones(x.shape[0], 1, dtype=x.dtype)], 1)
         gram += phi.T @ phi
         rhs += phi.T @ _normalised_targets(model, _targets(model, x, xn))
-    out = []
-    for ridge in ridges:
-        if ridge > 0:
-            lam = ridge * float(gram.diagonal().mean().clamp_min(1e-12))
-            theta = torch.linalg.solve(gram + lam * torch.eye(n_terms, dtype=torch.float64), rhs)
-        else:
-            theta = torch.linalg.lstsq(gram, rhs, driver="gelsd").solution
-        m = copy.deepcopy(model)
-        m.linear.weight.copy_(theta[:-1].T)
-        m.linear.bias.copy_(theta[-1])
-        out.append(m.to(data.states.dtype))
+    out: dict[tuple[str, str], list[ARXModel]] = {}
+    for feats in features:
+        cols = _columns(feats, superset, cfg.n_params)
+        terms = torch.tensor(cols + [n_terms - 1])
+        g = gram[terms][:, terms]
+        for frame in frames:
+            outs = slice(None) if frame == wide else slice(cfg.n_outputs - 6, None)  # Δν: the last six of Δʰ
+            r = rhs[terms][:, outs]
+            base = ARXModel(_config(data, vehicle, param_names, features=feats, frame=frame), dtype=torch.float64)
+            for name in ("p_mean", "p_scale", "bound_low", "bound_high"):
+                getattr(base, name).copy_(getattr(model, name))
+            base.f_mean.copy_(model.f_mean[cols])
+            base.f_scale.copy_(model.f_scale[cols])
+            base.d_mean.copy_(model.d_mean[outs])
+            base.d_scale.copy_(model.d_scale[outs])
+            models = []
+            for ridge in ridges:
+                if ridge > 0:
+                    lam = ridge * float(g.diagonal().mean().clamp_min(1e-12))
+                    theta = torch.linalg.solve(g + lam * torch.eye(len(cols) + 1, dtype=torch.float64), r)
+                else:
+                    theta = torch.linalg.lstsq(g, r, driver="gelsd").solution
+                m = copy.deepcopy(base)
+                m.linear.weight.copy_(theta[:-1].T)
+                m.linear.bias.copy_(theta[-1])
+                models.append(m.to(data.states.dtype))
+            out[(feats, frame)] = models
     return out
 
 
@@ -216,11 +274,12 @@ class MLPTraining:
     ``start_fraction`` of the windows begin at τ = 0 (every maneuver is judged from its true x(0), start-up
     transient included, which uniformly drawn windows would see in one row of every ``n_steps``); lr
     ``rollout_lr`` along a half cosine, the gradient norm clipped at ``clip``; validated every ``validate_every``
-    epochs and at the last. The best validated state is kept."""
+    epochs and at the last; they stop early after ``patience`` validations in a row that do not improve on the
+    best one so far (0: never early). The best validated state is kept."""
 
-    warm_steps: int = 6000
+    warm_steps: int = 2000
     batch: int = 1024
-    warm_rows: int = 200_000
+    warm_rows: int = 100_000
     lr: float = 3e-3
     warm_validate_every: int = 1500
     epochs: int = 60
@@ -232,13 +291,14 @@ class MLPTraining:
     clip: float = 1.0
     validate_every: int = 15
     start_fraction: float = 0.25
+    patience: int = 1
 
     def __post_init__(self) -> None:
         for name in ("batch", "warm_rows", "warm_validate_every", "steps_per_epoch", "windows", "horizon_start",
                      "horizon_end", "validate_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("warm_steps", "epochs"):
+        for name in ("warm_steps", "epochs", "patience"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         for name in ("lr", "rollout_lr", "clip"):
@@ -268,12 +328,19 @@ def init_mlp(data: TrajectoryData, *, vehicle: dict, param_names: Sequence[str] 
     """The untrained MLP (known kinematics): normalisation from the data (the model's own actuators along the
     commands), torch's default init from a generator seeded ``seed`` (the last layer scaled by 0.1); in the
     data's dtype."""
+    return _init_mlp(data, vehicle, param_names, hidden, features, seed, max_rows)[0]
+
+
+def _init_mlp(data: TrajectoryData, vehicle: dict, param_names: Sequence[str] | None, hidden: int, features: str,
+              seed: int, max_rows: int) -> tuple[MLPModel, _Tracks, torch.Tensor]:
+    """:func:`init_mlp`'s model, its tracks (the data's dtype) and the rows of its normalisation."""
     cfg = _config(data, vehicle, param_names, hidden=int(hidden), features=features, frame="kinematic")
     model = MLPModel(cfg, dtype=data.states.dtype)
     tr = _tracks(model, data)
-    _normalise(model, data, tr, _sample(tr, int(max_rows), seed))
+    idx = _sample(tr, int(max_rows), seed)
+    _normalise(model, data, tr, idx)
     model.reset_parameters(torch.Generator().manual_seed(int(seed)))
-    return model
+    return model, tr, idx
 
 
 class MLPTrainer:
@@ -305,24 +372,28 @@ class MLPTrainer:
             raise ValueError(f"weights must have shape (batch, 12) = {(data.n_batch, _N_VEHICLE)}, got "
                              f"{tuple(weights.shape)}")
         with intra_op_threads(data.n_batch):  # one thread for these small operations
-            model = init_mlp(data, vehicle=vehicle, param_names=param_names, hidden=hidden, features=features,
-                             seed=seed)
+            model, tr64, idx = _init_mlp(data, vehicle, param_names, hidden, features, seed, 100_000)
             if warm_rows_from is not None:
                 self._v, self._g = warm_rows_from._v, warm_rows_from._g
             else:
-                tr64 = _tracks(model, data)
-                x, a, p, xn = tr64.rows(_sample(tr64, self.schedule.warm_rows, seed))
+                if self.schedule.warm_rows != idx.numel():  # else the normalisation's rows (the same sample)
+                    idx = _sample(tr64, self.schedule.warm_rows, seed)
                 with torch.no_grad():  # the warm start's regressors and targets, once
-                    self._v = model.regressors(x[:, :_N_VEHICLE], a, p).to(dtype)
-                    self._g = _normalised_targets(model, _targets(model, x, xn)).to(dtype)
+                    v, g = [], []
+                    for chunk in idx.split(_CHUNK):
+                        x, a, p, xn = tr64.rows(chunk)
+                        v.append(model.regressors(x[:, :_N_VEHICLE], a, p).to(dtype))
+                        g.append(_normalised_targets(model, _targets(model, x, xn)).to(dtype))
+                    self._v, self._g = torch.cat(v), torch.cat(g)
             self._model = model.to(dtype)
-            self._tracks = _tracks(self._model, data)
+            self._tracks = _Tracks(*(t.to(dtype) for t in (tr64.states, tr64.a_mean, tr64.commands, tr64.params)))
         self._weights = weights.to(dtype)
         self._gen = torch.Generator().manual_seed(int(seed) + 1)  # the sampling stream, apart from the init's
         self._warm_opt = torch.optim.Adam(list(self._model.parameters()), lr=self.schedule.lr)
         self._best: tuple | None = None
         self.warm_done = 0  # warm-start steps done
         self.epochs_done = 0  # rollout epochs done
+        self.stopped_early = False  # the rollouts stopped before their last epoch (validation did not improve)
         self.history: list[tuple[str, tuple]] = []  # (stage, key) of every validation
 
     @property
@@ -363,7 +434,8 @@ class MLPTrainer:
         return key
 
     def rollouts(self, validate: Callable[[Any], tuple] | None = None) -> None:
-        """Every rollout epoch of the schedule, validated every ``validate_every`` epochs and at the last."""
+        """The rollout epochs of the schedule, validated every ``validate_every`` epochs and at the last; they
+        stop after ``patience`` validations in a row that do not improve on the best (:attr:`stopped_early`)."""
         with intra_op_threads(self.schedule.windows):  # one thread for these small operations
             self._rollouts(validate)
 
@@ -372,6 +444,7 @@ class MLPTrainer:
         params = list(self._model.parameters())
         opt = torch.optim.Adam(params, lr=sched.rollout_lr)
         n_opt = sched.epochs * sched.steps_per_epoch
+        worse = 0  # validations in a row that did not improve on the best
         for epoch in range(sched.epochs):
             horizon = min(sched.horizon(epoch), tr.n_steps)
             for i in range(sched.steps_per_epoch):
@@ -385,7 +458,12 @@ class MLPTrainer:
                     opt.step()
             self.epochs_done += 1
             if validate is not None and ((epoch + 1) % sched.validate_every == 0 or epoch + 1 == sched.epochs):
-                self.validate(validate)
+                before = self._best[0] if self._best is not None else None
+                key = self.validate(validate)
+                worse = worse + 1 if before is not None and not key < before else 0
+                if sched.patience and worse >= sched.patience and epoch + 1 < sched.epochs:
+                    self.stopped_early = True
+                    return
 
     @property
     def best(self) -> tuple | None:

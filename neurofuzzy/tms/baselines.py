@@ -26,7 +26,7 @@ import torch
 from neurofuzzy.tms.baseline_fit import MLPTraining, fit_arx, fit_mlp, init_mlp
 from neurofuzzy.tms.baseline_models import (FEATURES, FRAMES, REGRESSOR_STATES, STATE_NAMES, ARXModel, BaselineConfig,
                                             MLPModel)
-from neurofuzzy.tms.baseline_tuning import tune_arx, tune_mlp
+from neurofuzzy.tms.baseline_tuning import ARX_FEATURES, ARX_FRAMES, ARX_RIDGES, tune_arx, tune_mlp
 from neurofuzzy.utils.threads import intra_op_threads
 
 __all__ = ["BaselineConfig", "ARXModel", "MLPModel", "MLPTraining", "fit_arx", "fit_mlp", "init_mlp", "tune_arx",
@@ -92,56 +92,66 @@ def _tube_weights(data: Any, train: Any) -> torch.Tensor | None:
 
 
 def _arx(data: Any, splits: Any, tms: Any, base: dict, dtype: torch.dtype) -> tuple[Any, str]:
+    features, frames, ridges = ARX_FEATURES, ARX_FRAMES, ARX_RIDGES
     model, trials, chosen = tune_arx(data, splits["validation"], vehicle=base["vehicle"], param_names=base["names"],
-                                     dtype=dtype, seed=tms.seed)
+                                     features=features, frames=frames, ridges=ridges, dtype=dtype, seed=tms.seed)
     c = model.config
     ridge = chosen.label.rsplit("ridge ", 1)[1]
     return model, (f"ARX: ridge {ridge}, regressors '{c.features}', {_FRAME_WORDS[c.frame]}; chosen on validation "
-                   f"({_KEY_WORDS}) among {len(trials)} (feature sets {list(FEATURES)} × "
-                   f"frames {list(FRAMES)}, then the ridge): validation median {chosen.median:.3g}, ε-level "
-                   f"{chosen.epsilon:.3g}")
+                   f"({_KEY_WORDS}) among {len(trials)} (feature sets {list(features)} × "
+                   f"frames {list(frames)}, then the ridges {[float(f'{r:g}') for r in ridges]}): validation "
+                   f"median {chosen.median:.3g}, ε-level {chosen.epsilon:.3g}")
 
 
-def _mlp_schedule(data: Any, epochs: int) -> MLPTraining:
-    """:class:`MLPTraining` for ``data``: ``epochs`` rollout epochs (validated at half and at the end), windows no
-    longer than the data, and at most 30 passes over its one-step rows in the warm start (the default 6000 steps
-    of 1024 rows are 9 passes over the default run's 680 000; a small data set gets fewer steps, at least 200)."""
+def _mlp_schedule(data: Any, epochs: int, n_widths: int) -> MLPTraining:
+    """:class:`MLPTraining` for ``data``: at most 30 passes over its one-step rows in the warm start (the default
+    2000 steps of 1024 rows are 3 passes over the default run's 680 000; a small data set gets fewer steps, at
+    least 200), validated at its end (and at a quarter, where ``n_widths`` > 1 widths are screened there); then at
+    most ``epochs`` rollout epochs, validated every 5 (and at the last), stopped at the first validation that does
+    not improve on the best; windows no longer than the data."""
     steps, rows = data.n_steps, data.n_batch * data.n_steps
     d = MLPTraining()
     warm = max(200, min(d.warm_steps, 30 * rows // d.batch))
-    return MLPTraining(warm_steps=warm, warm_validate_every=max(1, warm // 4), epochs=epochs,
-                       validate_every=max(1, epochs // 2), horizon_start=min(d.horizon_start, steps),
-                       horizon_end=min(d.horizon_end, steps))
+    return MLPTraining(warm_steps=warm, warm_validate_every=warm, epochs=epochs,
+                       validate_every=max(1, min(5, epochs)), horizon_start=min(d.horizon_start, steps),
+                       horizon_end=min(d.horizon_end, steps), patience=1)
 
 
 def _mlp(data: Any, splits: Any, tms: Any, base: dict, dtype: torch.dtype, n_parameters: int,
          widths: tuple[int, ...], schedule: MLPTraining | None) -> tuple[Any, str]:
     weights = _tube_weights(data, splits["train"])
     if schedule is None:
-        schedule = _mlp_schedule(data, int(tms.mlp_epochs))
+        schedule = _mlp_schedule(data, int(tms.mlp_epochs), len(widths))
+    done: list = []
     model, trials, chosen = tune_mlp(data, splits["validation"], vehicle=base["vehicle"], param_names=base["names"],
-                                     widths=widths, schedule=schedule, weights=weights, seed=tms.seed, dtype=dtype)
+                                     widths=widths, schedule=schedule, weights=weights, seed=tms.seed, dtype=dtype,
+                                     trainers=done)
+    trainer = done[0]
     c = model.config
     stage = dict(part.split(" ") for part in chosen.label.split("/")[1:])  # {"warm": N, "rollout": M}
     units = "ε_add (the tube's units)" if weights is not None else "1/var of each state"
+    ran = (f"; the rollouts stopped after {trainer.epochs_done} epochs: validation stopped improving"
+           if trainer.stopped_early else "")
+    among = (f"widths {list(widths)} after a quarter of the warm start, then the checkpoints of the best"
+             if len(widths) > 1 else f"the checkpoints of width {widths[0]}, the one width tried")
     return model, (f"MLP: known kinematics (a tanh network of the body-velocity increments, regressors "
                    f"'{c.features}'), width {c.hidden} ({model.num_parameters()} parameters; the selected "
                    f"candidate has {n_parameters}), {stage['warm']} of {schedule.warm_steps} one-step warm-start "
                    f"steps then {stage.get('rollout', 0)} of {schedule.epochs} rollout epochs (windows of "
-                   f"{schedule.horizon_start} to {schedule.horizon_end} steps, loss in {units}); chosen on "
-                   f"validation ({_KEY_WORDS}) among {len(trials)} (widths {list(widths)} "
-                   f"after a quarter of the warm start, then the checkpoints of the best): validation median "
+                   f"{schedule.horizon_start} to {schedule.horizon_end} steps, loss in {units}{ran}); chosen on "
+                   f"validation ({_KEY_WORDS}) among {len(trials)} ({among}): validation median "
                    f"{chosen.median:.3g}, ε-level {chosen.epsilon:.3g}")
 
 
 def fit_baseline(name: str, data: Any, splits: Any, *, n_parameters: int, tms: Any, base: dict,
-                 mlp_widths: tuple[int, ...] = (64, 128), mlp_schedule: MLPTraining | None = None):
+                 mlp_widths: tuple[int, ...] = (128,), mlp_schedule: MLPTraining | None = None):
     """Fit baseline ``name`` ("arx" or "mlp") on ``data`` (the ok training trajectories, float64; controls the
     commands), its structure chosen on ``splits["validation"]``, and score it on every split: -> (CandidateResult,
     model in ``tms.dtype``). ``base``: the candidates' model-config keywords (vehicle, names, ...); ``tms`` the
     run's [tms] section (seed, mlp_epochs: the MLP's rollout-epoch budget, dtype); ``n_parameters`` the selected
-    candidate's size (reported beside the MLP's, no longer its size); ``mlp_widths`` the MLP's width grid and
-    ``mlp_schedule`` its training (default: :class:`MLPTraining` with ``tms.mlp_epochs`` rollout epochs)."""
+    candidate's size (reported beside the MLP's, no longer its size); ``mlp_widths`` the MLP's width grid (default
+    128 alone: it beat 64 on validation by a factor of 3 in the median in the built-in run) and ``mlp_schedule`` its
+    training (default: :class:`MLPTraining` sized to the data, at most ``tms.mlp_epochs`` rollout epochs)."""
     if name not in ("arx", "mlp"):
         raise ValueError(f"unknown baseline {name!r}; valid: ['arx', 'mlp']")
     with intra_op_threads(data.n_batch):  # one thread for these small operations (neurofuzzy.utils.threads)

@@ -1,37 +1,50 @@
-"""The target model space of the controlled vehicle: physics-structured fuzzy candidates of increasing rule count,
-the honest baselines beside them, every one scored on every split, and the complexity principle.
+"""The target model space of the controlled vehicle: candidates of two classes spanning complexity and cost, the
+honest baselines beside them, every one scored on every split, the complexity principle and the scale of
+complexity.
 
-Candidates: :class:`~neurofuzzy.tms.physics_model.PhysicsFuzzyModel` with C = ``tms.rules`` rules, identified on
-the training split by :func:`~neurofuzzy.tms.physics_fit.fit_physics_model`. Baselines (``kind="baseline"``):
+Candidates (``kind="candidate"``), in complexity order (counted flops per vehicle-step, :mod:`neurofuzzy.tms.cost`):
+
+- ``TS <features> C=<c>``: :class:`~neurofuzzy.tms.takagi_sugeno.TakagiSugenoModel` (eq. 2 read literally: local
+  affine consequents, the rules are the model) for each ``tms.takagi_sugeno`` entry, identified by one-step least
+  squares and refined on rollout windows under eq. 7's penalty (:mod:`neurofuzzy.tms.takagi_sugeno_fit`);
+- ``physics C=<c>``: :class:`~neurofuzzy.tms.physics_model.PhysicsFuzzyModel` (the nominal physics, the fuzzy
+  parameters' secants, TSK gains: the top of the scale) for each of ``tms.rules``, identified by
+  :func:`~neurofuzzy.tms.physics_fit.fit_physics_model` and polished under eq. 7 where the tube binds.
+
+Baselines (``kind="baseline"``):
 
 - ``nominal ODE``: the vehicle simulated at p0 for every parameter vector (what ignoring the uncertainty costs);
-- ``secant physics``: the candidates' structure with no rules (g = 0): what the rules add;
+- ``secant physics`` (optional): the physics candidates' structure with no rules (g = 0): what the rules add;
 - ``ARX``: increments linear in the states, the actuators and p (and physical products), least squares, its
   features, frame and ridge chosen on the validation split (:func:`neurofuzzy.tms.baselines.fit_baseline`);
 - ``MLP``: a tanh network of the body-velocity increments with the kinematics integrated, its width and checkpoint
   chosen on validation.
 
 Every model takes the commands (its actuators inside it) and is scored by flying the splits' maneuvers
-(:mod:`neurofuzzy.tms.flight`: closed-loop maneuvers with their law around the model).
+(:mod:`neurofuzzy.tms.flight`: closed-loop maneuvers with their law around the model). Each result carries its
+class and its cost (``{"flops", "us_b1", "us_b256"}``).
 
-Each result is written to ``checkpoints/<name>.pt`` (the model and its :class:`CandidateResult`) as soon as it is
-known; a resumed run reads them back instead of refitting.
+Each result is written to ``checkpoints/<checkpoint>.pt`` (the model and its :class:`CandidateResult`) as soon as it
+is known; a resumed run reads them back instead of refitting.
 """
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
 import torch
 
+from neurofuzzy.tms.cost import model_cost
+from neurofuzzy.tms.model_classes import model_from_payload
 from neurofuzzy.tms.physics_fit import fit_physics_model
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, model_config
 from neurofuzzy.tms.scores import Splits, score_model, score_predictions
-from neurofuzzy.tms.selection import SPLITS, CandidateResult, is_adequate, select
-from neurofuzzy.tms.tube_penalty import polish_physics_model
+from neurofuzzy.tms.selection import SPLITS, CandidateResult, complexity_order, is_adequate, select
+from neurofuzzy.tms.tube_penalty import polish_physics_model, tube_level
 
 __all__ = ["ModelSpaceResult", "run_model_space", "RESULT_KIND"]
 
@@ -53,7 +66,7 @@ class ModelSpaceResult:
         return None if self.selected_index is None else self.results[self.selected_index]
 
     @property
-    def selected_model(self) -> PhysicsFuzzyModel | None:
+    def selected_model(self) -> Any:
         return None if self.selected is None else self.models[self.selected.name]
 
 
@@ -69,11 +82,17 @@ def _scores(model: Any, splits: Splits, dtype: torch.dtype) -> dict:
 def _line(r: CandidateResult, eps_star: float) -> str:
     eps = " ".join(f"{s} {r.epsilon(s):.3g}" for s in SPLITS)
     tag = r.status if r.kind == "candidate" else "baseline"
-    return f"  {r.name:<15s} {r.parameters:>6d} parameters  ε-level: {eps}  ({tag})"
+    flops = f"{r.cost['flops']:>7.0f} flops" if "flops" in r.cost else " " * 13
+    return f"  {r.name:<18s} {r.parameters:>6d} parameters {flops}  ε-level: {eps}  ({tag})"
+
+
+def _ts_base(base: dict) -> dict:
+    return dict(vehicle=base["vehicle"], param_names=tuple(base["names"]), lower=tuple(map(float, base["lower"])),
+                nominal=tuple(map(float, base["nominal"])), upper=tuple(map(float, base["upper"])), dt=base["dt"])
 
 
 class _Local:
-    world_size = 1
+    world_size, is_main = 1, True
 
     def map(self, fn, items, what):
         return [fn(x) for x in items]
@@ -92,7 +111,7 @@ class _Job:
     ship: bool  # results cross ranks: send the model's payload, not the module, and no predictions
     echo: Any = None  # each result's line as soon as it is known (one process only)
 
-    def keep(self, path_name: str, build: Callable, loader: Callable = PhysicsFuzzyModel.from_payload,
+    def keep(self, path_name: str, build: Callable, loader: Callable = model_from_payload,
              curve: list | None = None) -> tuple[CandidateResult, Any, Any, bool]:
         """(result, model or its payload, test predictions or None, cached) of one entry, from its checkpoint when
         one exists (a resumed run), else built, written and logged to TensorBoard (:func:`_log_result`; ``curve``:
@@ -113,16 +132,29 @@ class _Job:
         if path is not None:
             save_checkpoint(path, {"result": result.to_json(), "model": payload}, kind=RESULT_KIND, fingerprint=fp)
         if self.log_dir is not None:
-            _log_result(Path(self.log_dir), path_name, result, self.cfg, curve or [])
+            _log_result(Path(self.log_dir), path_name, result, self.cfg, curve or [], model)
         _say(self.echo, _line(result, float(self.cfg.tms.epsilon_star)))
         if self.ship:
             return result, payload, None, False
         return result, model, (kept[0] if kept else None), False
 
-    def candidate(self, c: int):
+    def candidate(self, spec: tuple):
+        """One candidate: ("physics", C) or ("takagi_sugeno", features, C)."""
+        return self.physics(spec[1]) if spec[0] == "physics" else self.takagi_sugeno(spec[1], spec[2])
+
+    def _result(self, name: str, rules: int, model: Any, scores: dict, fit_s: float, t_eval: float, message: str,
+                checkpoint: str) -> CandidateResult:
+        ok = is_adequate(scores, float(self.cfg.tms.epsilon_star))
+        return CandidateResult(name=name, kind="candidate", rules=rules, parameters=model.num_parameters(),
+                               scores=scores, adequate=ok, status="adequate" if ok else "inadequate",
+                               fit_s=round(fit_s, 3), eval_s=round(time.perf_counter() - t_eval, 3),
+                               message=message, model_class=type(model).__name__, checkpoint=checkpoint,
+                               cost=model_cost(model, self.base["lower"], self.base["upper"]))
+
+    def physics(self, c: int):
         tms, eps_star, splits = self.cfg.tms, float(self.cfg.tms.epsilon_star), self.splits
         dtype = getattr(torch, tms.dtype)
-
+        checkpoint = f"candidate_physics_C{c}"
         curve: list = []  # (epoch, values) of the polish, for TensorBoard
 
         def build(kept: list):
@@ -131,11 +163,18 @@ class _Job:
             left = fit_physics_model(model, self.fit_data, ridge=tms.ridge, max_samples=tms.max_samples,
                                      seed=tms.seed, init=tms.rule_init)
             message = f"force residual left by the rules: {left:.3f} of the secants' (1 = the rules add nothing)"
+            if 1.0 - left < tms.rules_min_gain:  # the rules do no measurable work: the secant structure alone
+                model = PhysicsFuzzyModel(replace(model.config, rules_active=False))
+                message += (f"; rules dropped (they remove {100 * (1 - left):.2g} % of it, below "
+                            f"tms.rules_min_gain = {100 * tms.rules_min_gain:g} %): g = 0, the secant physics alone, "
+                            f"its linear parameters folded into one right-hand side")
             model = model.to(dtype)  # as its checkpoint reloads it (from_payload builds the physics in ``dtype``)
             fit_s = time.perf_counter() - t0
             t0 = time.perf_counter()
             scores = {"train": score_model(model, splits["train"], dtype=dtype)}
-            if scores["train"].epsilon > eps_star and tms.polish_epochs:  # eq. 7 binds: train under its penalty
+            if not model.rules_active:
+                message += "; no eq. 7 polish (no learned values)"
+            elif scores["train"].epsilon > eps_star and tms.polish_epochs:  # eq. 7 binds: train under its penalty
                 t1 = time.perf_counter()
                 rep = polish_physics_model(model, splits["train"], epsilon_star=eps_star, epochs=tms.polish_epochs,
                                            lam=tms.polish_lam, seed=tms.seed,
@@ -148,12 +187,41 @@ class _Job:
                             "prediction): no polish")
             scores.update({s: score_model(model, splits[s], dtype=dtype, keep=kept if s == "test" else None)
                            for s in SPLITS if s != "train"})
-            ok = is_adequate(scores, eps_star)
-            return CandidateResult(name=f"C={c}", kind="candidate", rules=c, parameters=model.num_parameters(),
-                                   scores=scores, adequate=ok, status="adequate" if ok else "inadequate",
-                                   fit_s=round(fit_s, 3), eval_s=round(time.perf_counter() - t0, 3),
-                                   message=message), model
-        return self.keep(f"candidate_C{c}", build, curve=curve)
+            return self._result(f"physics C={c}", c, model, scores, fit_s, t0, message, checkpoint), model
+        return self.keep(checkpoint, build, curve=curve)
+
+    def takagi_sugeno(self, features: str, c: int):
+        from neurofuzzy.tms.takagi_sugeno import TakagiSugenoConfig, TakagiSugenoModel
+        from neurofuzzy.tms.takagi_sugeno_fit import fit_takagi_sugeno, refine_takagi_sugeno
+
+        tms, eps_star, splits = self.cfg.tms, float(self.cfg.tms.epsilon_star), self.splits
+        dtype = getattr(torch, tms.dtype)
+        checkpoint = f"candidate_ts_{features}_C{c}"
+        curve: list = []
+        held = _held_out_rows(splits["validation"])
+
+        def build(kept: list):
+            model = TakagiSugenoModel(TakagiSugenoConfig(**_ts_base(self.base), n_rules=c, features=features))
+            t0 = time.perf_counter()
+            left = fit_takagi_sugeno(model, self.fit_data, ridge=tms.ridge, max_samples=tms.max_samples,
+                                     seed=tms.seed, init=tms.rule_init)
+            message = (f"{features} regressors, {c} rule(s); one-step least squares leaves {left:.3f} of the "
+                       f"increments' RMS")
+            if tms.refine_epochs:
+                def on_epoch(epoch: int, values: dict) -> None:  # the held-out ε-level beside the window values
+                    curve.append((epoch, {**values, "held_out_epsilon": held(model)}))
+
+                rep = refine_takagi_sugeno(model, splits["train"], epsilon_star=eps_star, epochs=tms.refine_epochs,
+                                           lam=1.0, ridge=tms.ridge, seed=tms.seed, on_epoch=on_epoch)
+                message += f"; {rep.message}"
+            model = model.to(dtype).eval()
+            fit_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            scores = {s: score_model(model, splits[s], dtype=dtype, keep=kept if s == "test" else None)
+                      for s in SPLITS}
+            name = f"TS {features} C={c}"
+            return self._result(name, c, model, scores, fit_s, t0, message, checkpoint), model
+        return self.keep(checkpoint, build, curve=curve)
 
     def baseline(self, item: tuple[str, int]):
         name, n_parameters = item
@@ -174,60 +242,132 @@ class _Job:
                 scores = _scores(model, splits, dtype)
                 return CandidateResult(name="secant physics", kind="baseline", rules=0, parameters=0, scores=scores,
                                        status="baseline", eval_s=round(time.perf_counter() - t0, 3),
-                                       message="the candidates' structure without rules (g = 0)"), None
+                                       message="the physics candidates' structure without rules (g = 0)",
+                                       model_class="PhysicsFuzzyModel", cost=model_cost(model, self.base["lower"], self.base["upper"])), None
             return self.keep("baseline_secant", build)
-        from neurofuzzy.tms.baselines import baseline_from_payload, fit_baseline
+        from neurofuzzy.tms.baselines import fit_baseline
 
-        return self.keep(f"baseline_{name}",
-                         lambda kept: fit_baseline(name, self.fit_data, splits, n_parameters=n_parameters, tms=tms,
-                                                   base=self.base),
-                         loader=baseline_from_payload)
+        def build(kept):
+            result, model = fit_baseline(name, self.fit_data, splits, n_parameters=n_parameters, tms=tms,
+                                         base=self.base)
+            return replace(result, model_class=type(model).__name__, checkpoint=f"baseline_{name}",
+                           cost=model_cost(model, self.base["lower"], self.base["upper"])), model
+        return self.keep(f"baseline_{name}", build)
+
+
+def _held_out_rows(split: Any, per_maneuver: int = 3) -> Callable[[Any], float]:
+    """model -> its ε-level on the first ``per_maneuver`` parameter vectors of every maneuver of ``split`` (the
+    validation split: maneuvers the model is not fitted on), replayed on the recorded commands: the held-out curve
+    of a refinement in TensorBoard, never used to fit or to choose."""
+    ok, w = split.ok.reshape(-1), split.n_vectors
+    rows = torch.tensor([m * w + j for m in range(split.n_maneuvers) for j in range(min(per_maneuver, w))
+                         if bool(ok[m * w + j])], dtype=torch.long)
+    data, eps_add = split.data.subset(rows), split.eps_add_rows()[rows]
+
+    @torch.no_grad()
+    def level(model: Any) -> float:
+        d = data.to(next(iter(model.state_dict().values())).dtype)
+        pred = model.rollout(d.states[:, 0], d.controls, d.params)[..., :12]
+        return float(torch.nan_to_num(tube_level(pred, d.states, eps_add.to(d.states.dtype)), nan=math.inf).amax())
+    return level
 
 
 #: the hparams session status of each result status (TensorBoard's HParams tab colours and filters by it)
 _SESSION_STATUS = {"adequate": "STATUS_SUCCESS", "inadequate": "STATUS_FAILURE", "failed": "STATUS_FAILURE",
                    "baseline": "STATUS_UNKNOWN"}
-SCALE_RUN = "scale_of_complexity"  # the TensorBoard run that holds every entry's ε-levels against the rule count
+SCALE_RUN = "scale_of_complexity"  # the TensorBoard run of the scale of complexity (:func:`_log_scale`)
 
 
-def _log_result(log_dir: Path, path_name: str, result: CandidateResult, cfg: Any, curve: list) -> None:
+def _membership_figure(model: Any) -> Any:
+    """The premises of a Takagi–Sugeno model of more than one rule: each rule's Gaussian membership over each
+    premise variable in its physical unit (±3 standard deviations of the training data), or None."""
+    if type(model).__name__ != "TakagiSugenoModel" or model.n_rules < 2:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    names = list(model.config.premise_states)
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 2.6), squeeze=False)
+    with torch.no_grad():
+        m, sd = model.z_mean.double(), model.z_scale.double()
+        c, sig = model.centres.double(), torch.exp(model.log_sigma.double())
+        zbar = torch.linspace(-3, 3, 200, dtype=torch.float64)
+        for j, (ax, name) in enumerate(zip(axes[0], names)):
+            for k in range(model.n_rules):
+                mu = torch.exp(-0.5 * ((zbar - c[k, j]) / sig[k, j]) ** 2)
+                ax.plot((m[j] + sd[j] * zbar).numpy(), mu.numpy(), label=f"rule {k + 1}")
+            ax.set_xlabel(name)
+            ax.set_ylim(0, 1.05)
+        axes[0][0].set_ylabel("membership")
+        axes[0][-1].legend(fontsize=6)
+    fig.tight_layout()
+    return fig
+
+
+def _log_result(log_dir: Path, path_name: str, result: CandidateResult, cfg: Any, curve: list,
+                model: Any = None) -> None:
     """One entry's TensorBoard record, in ``log_dir/<path_name>``:
 
-    - ``epsilon/<split>`` at step = its rule count (0 for a baseline without rules), every split;
-    - ``polish/{loss, fit, excess, epsilon}`` at step = epoch when eq. 7's polish ran (window values, see
-      :func:`~neurofuzzy.tms.tube_penalty.polish_physics_model`);
-    - hparams ``name``, ``kind``, ``status`` (adequate / inadequate / baseline), ``rules``, ``parameters`` with the
-      metrics ``hparam/epsilon_<split>``, the session ending SUCCESS for an adequate candidate, FAILURE for an
-      inadequate (or failed) one and UNKNOWN for a baseline;
+    - ``epsilon/<split>`` at step = its counted flops per vehicle-step (0 for the nominal ODE), every split;
+    - ``refine/{loss, fit, excess, epsilon, held_out_epsilon}`` (a Takagi–Sugeno candidate's rollout refinement)
+      or ``polish/{loss, fit, excess, epsilon}`` (a physics candidate's eq. 7 polish) at step = epoch: the loss, its
+      fit and eq. 7's penalty term over the epoch's windows, their largest q, and the ε-level on held-out
+      (validation) maneuvers;
+    - hparams ``name``, ``kind``, ``model_class``, ``status`` (adequate / inadequate / baseline), ``rules``,
+      ``parameters``, ``flops`` with the metrics ``hparam/epsilon_<split>``, the session ending SUCCESS for an
+      adequate candidate, FAILURE for an inadequate (or failed) one and UNKNOWN for a baseline;
+    - ``premises/membership_functions``: a Takagi–Sugeno candidate's rules' memberships (C > 1).
 
-    and in the shared run ``log_dir/scale_of_complexity`` the scale itself: ``epsilon_<split>/candidates`` at
-    step = rules, each baseline's ``epsilon_<split>/<path_name>`` and ``epsilon_<split>/epsilon_star`` at every
-    rule count of ``tms.rules`` (flat reference lines on the same chart)."""
+    The scale of complexity itself is logged once every result is known (:func:`_log_scale`)."""
     from torch.utils.tensorboard import SummaryWriter
 
     eps = {s: result.epsilon(s) for s in SPLITS}
-    step = int(result.rules or 0)
+    step = int(result.cost.get("flops", 0))
+    tag = "refine" if result.model_class == "TakagiSugenoModel" else "polish"
     with SummaryWriter(str(log_dir / path_name)) as w:
         for s, v in eps.items():
             w.add_scalar(f"epsilon/{s}", v, step)
         for epoch, values in curve:
             for k, v in values.items():
-                w.add_scalar(f"polish/{k}", v, epoch)
-        hp = {"name": result.name, "kind": result.kind, "status": result.status or "unknown",
-              "rules": int(result.rules or 0), "parameters": int(result.parameters)}
+                w.add_scalar(f"{tag}/{k}", v, epoch)
+        hp = {"name": result.name, "kind": result.kind, "model_class": result.model_class or "none",
+              "status": result.status or "unknown", "rules": int(result.rules or 0),
+              "parameters": int(result.parameters), "flops": step}
         for summary in _hparams_summaries(hp, {f"hparam/epsilon_{s}": v for s, v in eps.items()},
                                           _SESSION_STATUS.get(result.status, "STATUS_UNKNOWN")):
             w.file_writer.add_summary(summary)
         for s, v in eps.items():
             w.add_scalar(f"hparam/epsilon_{s}", v)
-    with SummaryWriter(str(log_dir / SCALE_RUN), filename_suffix=f".{path_name}") as w:
-        steps = [step] if result.kind == "candidate" else list(cfg.tms.rules)
-        for s, v in eps.items():
-            for c in steps:
-                w.add_scalar(f"epsilon_{s}/candidates" if result.kind == "candidate" else f"epsilon_{s}/{path_name}",
-                             v, c)
-                if result.kind == "candidate":
-                    w.add_scalar(f"epsilon_{s}/epsilon_star", float(cfg.tms.epsilon_star), c)
+        fig = _membership_figure(model)
+        if fig is not None:
+            w.add_figure("premises/membership_functions", fig, 0)
+
+
+def _log_scale(log_dir: Path, results: tuple, eps_star: float) -> None:
+    """The run ``log_dir/scale_of_complexity``: each candidate's largest selecting ε-level
+    (``candidates/selecting_epsilon``) at step = its counted flops, ε* as a line over the same steps, and the scale
+    of complexity (``scale/selected_flops``: the flops of the simplest candidate adequate at ε, step = the index of
+    ε in :data:`~neurofuzzy.tms.selection.SCALE_EPSILONS`, with the table as text)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from neurofuzzy.tms.selection import SCALE_EPSILONS, scale_of_complexity
+
+    by_name = {r.name: r for r in results}
+    rows = scale_of_complexity(results)
+    with SummaryWriter(str(log_dir / SCALE_RUN)) as w:
+        for r in results:
+            if r.kind == "candidate":
+                step = int(r.cost.get("flops", 0))
+                w.add_scalar("candidates/selecting_epsilon", min(r.selecting_level(), 1e30), step)
+                w.add_scalar("candidates/epsilon_star", eps_star, step)
+        for i, row in enumerate(rows):
+            pick = by_name.get(row["selected"])
+            w.add_scalar("scale/selected_flops", 0 if pick is None else int(pick.cost.get("flops", 0)), i)
+        table = ["| ε | simplest adequate candidate |", "|---|---|"]
+        table += [f"| {e:g} | {row['selected'] or '(none)'} |" for e, row in zip(SCALE_EPSILONS, rows)]
+        w.add_text("scale_of_complexity", "\n".join(table))
 
 
 def _hparams_summaries(hparams: dict, metrics: dict, status: str) -> tuple:
@@ -268,23 +408,28 @@ def run_model_space(cfg: Any, train_set: Any, splits: Splits, checkpoint_dir: Pa
     fit_data = train.data.subset(torch.nonzero(train.ok).flatten())  # failed trajectories are frozen: left out
     job = _Job(cfg=cfg, base=base, fit_data=fit_data, splits=splits, checkpoint_dir=ckdir, log_dir=log_dir,
                ship=executor.world_size > 1, echo=None if executor.world_size > 1 else echo)
-    entries = list(executor.map(job.candidate, list(tms.rules), "the TMS candidates"))
+    from neurofuzzy.pipeline.config import ts_specs
+
+    specs = [("takagi_sugeno", f, c) for f, c in ts_specs(tms)] + [("physics", c) for c in tms.rules]
+    entries = list(executor.map(job.candidate, specs, "the TMS candidates"))
+    order = complexity_order([e[0] for e in entries])  # every entry is a candidate here: simplest first
+    entries = [entries[i] for i in order]
     results = [e[0] for e in entries]
     selected = select(results)
     ref = results[selected] if selected is not None else results[0]
-    names = ["nominal", "secant", *tms.baselines]
+    names = ["nominal", *tms.baselines]
     entries += executor.map(job.baseline, [(n, ref.parameters) for n in names], "the baselines")
     models, predictions = {}, {}
-    for (result, model, pred, _), kind in zip(entries, ["candidate"] * len(tms.rules) + names):
+    for result, model, pred, _ in entries:
         if model is not None:
             if job.ship:  # a payload from whichever rank built it
-                from neurofuzzy.tms.baselines import baseline_from_payload
-
-                model = PhysicsFuzzyModel.from_payload(model) if kind == "candidate" else baseline_from_payload(model)
+                model = model_from_payload(model)
             models[result.name] = model
         if pred is not None:
             predictions[result.name] = pred
         if job.ship:
             _say(echo, _line(result, eps_star))
-    return ModelSpaceResult(results=tuple(e[0] for e in entries), models=models, selected_index=selected,
-                            test_predictions=predictions)
+    results = tuple(e[0] for e in entries)
+    if log_dir is not None and executor.is_main and not all(e[3] for e in entries):  # (resumed: logged already)
+        _log_scale(Path(log_dir), results, eps_star)
+    return ModelSpaceResult(results=results, models=models, selected_index=selected, test_predictions=predictions)

@@ -74,19 +74,26 @@ def _blocks(i_a: torch.Tensor, i_b: torch.Tensor, i_c: torch.Tensor) -> Tuple[to
     return i_c / det, -i_b / det, i_a / det
 
 
-def _linear_in_forces(P: torch.Tensor, ends: List[Tuple[int, int]], up_w: torch.Tensor,
-                      down_w: torch.Tensor) -> List[bool]:
-    """Whether the forces are linear in each parameter (equal slopes to its two ends, to 1e-9 relative, at 64
-    random states and actuator values of a typical range): then one force point serves the whole support.
-    ``ends[i]`` are the columns of P at p0 with p_i at its upper and at its lower end; column 0 is p0."""
-    g = torch.Generator().manual_seed(0)
-    k = 64
+def _probe_states(seed: int, k: int = 64) -> Tuple[torch.Tensor, torch.Tensor]:
+    """k random states (12, k) and actuator values (3, k) of a typical range, float64: where the structure of the
+    forces in p is probed."""
+    g = torch.Generator().manual_seed(seed)
     span = torch.tensor([0, 0, 0, 0.5, 0.5, 3.1, 1.0, 0.3, 0.3, 0.5, 0.5, 0.5], dtype=torch.float64)
     x = (2 * torch.rand(12, k, generator=g, dtype=torch.float64) - 1) * span[:, None]
     x[6] += 1.3
     a = (2 * torch.rand(3, k, generator=g, dtype=torch.float64) - 1) * torch.tensor([[0.26], [0.26], [0.0]],
                                                                                    dtype=torch.float64)
     a[2] = 300.0 + 1200.0 * torch.rand(k, generator=g, dtype=torch.float64)
+    return x, a
+
+
+def _linear_in_forces(P: torch.Tensor, ends: List[Tuple[int, int]], up_w: torch.Tensor,
+                      down_w: torch.Tensor) -> List[bool]:
+    """Whether the forces are linear in each parameter (equal slopes to its two ends, to 1e-9 relative, at 64
+    random states and actuator values of a typical range): then one force point serves the whole support.
+    ``ends[i]`` are the columns of P at p0 with p_i at its upper and at its lower end; column 0 is p0."""
+    x, a = _probe_states(0)
+    k = x.shape[1]
     fn = _Forces(torch.float64)
 
     def forces(j: int) -> torch.Tensor:
@@ -100,11 +107,34 @@ def _linear_in_forces(P: torch.Tensor, ends: List[Tuple[int, int]], up_w: torch.
     return out
 
 
+def _folds(P: torch.Tensor, P_mixed: torch.Tensor, t: torch.Tensor, ends: List[int], up_w: torch.Tensor) -> bool:
+    """Whether the forces at the mixed points ``P_mixed`` (fields, m: several linear parameters moved at once by
+    ``t`` (m, linear)) equal F(p0) + Σ_i t_i (F(p_i'') − F(p0)) / (p_i'' − p0_i) to 1e-9 relative, at 64 random
+    states and actuator values: the linear parameters do not multiply each other in the forces."""
+    x, a = _probe_states(2)
+    k = x.shape[1]
+    fn = _Forces(torch.float64)
+
+    def forces(col: torch.Tensor) -> torch.Tensor:
+        return fn(x, a, col[:, None].expand(P.shape[0], k))[6:]  # (6, k)
+
+    f0 = forces(P[:, 0])
+    slopes = [(forces(P[:, e]) - f0) / up_w[j] for j, e in enumerate(ends)]
+    for r in range(P_mixed.shape[1]):
+        want = f0 + sum(t[r, j] * slopes[j] for j in range(len(ends)))
+        got = forces(P_mixed[:, r])
+        if not bool(((got - want).abs() <= 1e-9 * want.abs().max().clamp_min(1e-300)).all()):
+            return False
+    return True
+
+
 class SecantPhysics(nn.Module):
     """Nominal physics with the fuzzy parameters entering by secants (see the module docstring)."""
 
     n_params: Final[int]
     n_points: Final[int]
+    fold: Final[bool]
+    n_fold_points: Final[int]
 
     def __init__(self, vehicle: Any, names: Sequence[str], lower: Sequence[float], nominal: Sequence[float],
                  upper: Sequence[float], *, dtype: torch.dtype = torch.float64, knots: int = 1) -> None:
@@ -160,6 +190,7 @@ class SecantPhysics(nn.Module):
                     keep.append(where[(i, k)])
                     index[i, K + k], coeff[i, K + k] = len(keep) - 1, 1.0
         self.n_points = len(keep)
+        self._kept_points, self._all_points = keep, P  # (construction only: the folded evaluation's points)
         mass_index = torch.tensor([[0 if not k else where[(i, k)] for k in range(-K, K + 1)] for i in range(n)],
                                   dtype=torch.long).reshape(n, 2 * K + 1)
         self.register_buffer("force_params", P[:, keep].to(dtype))
@@ -171,6 +202,58 @@ class SecantPhysics(nn.Module):
         self.register_buffer("p_up", up_w.to(dtype))
         self.register_buffer("p_down", down_w.to(dtype))
         self.force_fn = _Forces(dtype)
+        self._init_fold(vehicle, P, where, up_w, down_w, nom, dtype)
+
+    def _init_fold(self, vehicle: Any, P: torch.Tensor, where: dict, up_w: torch.Tensor, down_w: torch.Tensor,
+                   nom: torch.Tensor, dtype: torch.dtype) -> None:
+        """The rule-free forces with the linear parameters folded into one point per vehicle (see
+        :meth:`folded_forces`): when the parameter vector's fields are jointly affine in the linear parameters and
+        so are the forces (both checked at random combinations), F(p0) + Σ_{i linear} δ_i ΔF_i = F(P(p_L)) with
+        P(p_L) = P(p0) + Σ_i t_i ΔP_i, t_i = p_i − p0_i (clamped to the support, as the secants are): one
+        right-hand side for all of them instead of one each."""
+        from neurofuzzy.dynamics.params import pack
+
+        n, K = self.n_params, self.knots
+        lin = [i for i in range(n) if self.linear[i]]
+        dP = torch.stack([(P[:, where[(i, K)]] - P[:, 0]) / up_w[i] for i in lin], 1) if lin else \
+            torch.zeros(P.shape[0], 0, dtype=torch.float64)  # (fields, linear): P per unit of p_i
+        ok = bool(lin)
+        if ok:
+            g = torch.Generator().manual_seed(1)
+            t = (torch.rand(8, len(lin), generator=g, dtype=torch.float64) * (up_w + down_w)[lin] - down_w[lin])
+            pts = nom.repeat(8, 1)
+            pts[:, lin] += t
+            veh = vehicle.with_overrides(**{self.names[i]: pts[:, i] for i in range(n)})
+            vp = pack(veh, 8, torch.float64)
+            got = torch.stack([torch.full_like(vp.i_uu, _IDENTITY[f]) if f in _IDENTITY else getattr(vp, f)
+                               for f in type(vp)._fields], 0)  # (fields, 8)
+            want = P[:, :1] + dP @ t.t()
+            ok = bool(((got - want).abs() <= 1e-12 * (1.0 + want.abs())).all())
+            if ok:  # the forces at those points against their secant sum, at random states
+                ok = _folds(P, got, t, [where[(i, K)] for i in lin], up_w[lin])
+        nl = [i for i in range(n) if not self.linear[i]] if ok else list(range(n))
+        # the force points of the folded evaluation: p0 (when a nonlinear parameter needs F(p0)) and the knots of
+        # each parameter not folded; knot_index_f maps (param, knot) to them as knot_index does to the full set
+        keep = [0]
+        index = torch.zeros(n, 2 * K + 1, dtype=torch.long)
+        for i in nl:
+            for k in range(-K, K + 1):
+                if k:
+                    col = int(self.knot_index[i, K + k])
+                    src = self._kept_points[col]
+                    if src not in keep:
+                        keep.append(src)
+                    index[i, K + k] = keep.index(src)
+        self.fold = ok
+        self.n_fold_points = len(keep) if nl else 0
+        mask = torch.zeros(n, dtype=torch.bool)
+        mask[nl] = True
+        self.register_buffer("fold_dP", dP.to(dtype).t().contiguous() if ok else torch.zeros(0, P.shape[0],
+                                                                                            dtype=dtype))
+        self.register_buffer("fold_linear", torch.tensor(lin if ok else [], dtype=torch.long))
+        self.register_buffer("fold_params", self._all_points[:, keep].to(dtype))
+        self.register_buffer("fold_knot_index", index)
+        self.register_buffer("fold_nonlinear", mask)
 
     def extra_repr(self) -> str:
         return f"params={self.names}, linear={self.linear}, knots={self.knots}, points={self.n_points}"
@@ -220,6 +303,39 @@ class SecantPhysics(nn.Module):
         right = table.gather(1, (j + 1)[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
         dev = left + w.unsqueeze(2) * (right - left)
         return f0, dev.permute(1, 0, 2)
+
+    def folded_forces(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """[η̇, F̃] with no gains, F̃ = F(p0) + Σ_i δ_i ΔF_i(δ_i) (as :meth:`secants` summed), the linear parameters
+        folded into one right-hand side per vehicle when :attr:`fold` (else the plain sum): x (batch, 12),
+        u (batch, 3), p (batch, param) -> (batch, 12)."""
+        if not self.fold:
+            f0, dev = self.secants(x, u, p)
+            return torch.cat([f0[:, :6], f0[:, 6:] + dev.sum(1)], 1)
+        b = x.shape[0]
+        t = (p - self.p_nominal).index_select(1, self.fold_linear)
+        lo = -self.p_down.index_select(0, self.fold_linear)
+        hi = self.p_up.index_select(0, self.fold_linear)
+        t = torch.maximum(torch.minimum(t, hi), lo)  # (batch, linear): the secants are flat beyond the support
+        P_rows = self.force_params[:, :1] + torch.mm(t, self.fold_dP).t()  # (fields, batch)
+        v = self.n_fold_points
+        xr = x.t().unsqueeze(1).expand(12, 1 + v, b).reshape(12, (1 + v) * b)
+        ar = u.t().unsqueeze(1).expand(3, 1 + v, b).reshape(3, (1 + v) * b)
+        if v:
+            fixed = self.fold_params.unsqueeze(2).expand(self.fold_params.shape[0], v, b).reshape(-1, v * b)
+            P_rows = torch.cat([P_rows, fixed], 1)
+        F = self.force_fn(xr, ar, P_rows).reshape(12, 1 + v, b).permute(1, 2, 0)
+        force = F[0]  # (batch, 12): η̇ and F at p_L
+        if v:
+            f0 = F[1, :, 6:]
+            n, m = self.fold_knot_index.shape
+            table = F[1:].index_select(0, self.fold_knot_index.reshape(-1))[:, :, 6:] - f0.unsqueeze(0)
+            table = table.reshape(n, m, b, 6) * self.knot_coeff[:, :, None, None]
+            j, w = self._knot_weights(p)
+            left = table.gather(1, j[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
+            right = table.gather(1, (j + 1)[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
+            dev = (left + w.unsqueeze(2) * (right - left)) * self.fold_nonlinear.to(left.dtype)[:, None, None]
+            force = torch.cat([force[:, :6], force[:, 6:] + dev.sum(0)], 1)
+        return force
 
     def mass(self, p: torch.Tensor) -> torch.Tensor:
         """M̃(p) as [M11, M15, M55, M22, M24, M44, M33, M66], piecewise linear between the knots of each

@@ -62,6 +62,7 @@ class PhysicsModelConfig:
     premise_states: Tuple[str, ...] = ("u", "theta")
     mf: str = "gaussmf"
     knots: int = 1  # per side of each support: 1 = secants through the ends, K = piecewise linear in K pieces
+    rules_active: bool = True  # False: the rules were dropped (g = 0), the model is the secant physics alone
     extra: Dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -97,7 +98,10 @@ class PhysicsModelConfig:
                            n_rules=int(self.n_rules), premise_inputs=tuple(range(n_z)), mf=self.mf, order=1)
 
     def num_parameters(self) -> int:
-        """Learned values: the premise MFs (per rule and premise input) and the consequents."""
+        """Learned values: the premise MFs (per rule and premise input) and the consequents (none when the rules
+        were dropped)."""
+        if not self.rules_active:
+            return 0
         per_mf = len(get_membership(self.mf).RAW)
         n_z, c = len(self.premise_states), int(self.n_rules)
         return per_mf * c * n_z + c * (n_z + self.n_params + 1) * self.n_params * _FORCES
@@ -126,6 +130,7 @@ class PhysicsFuzzyModel(nn.Module):
     n_rules: Final[int]
     dt: Final[float]
     substeps: Final[int]
+    rules_active: Final[bool]
 
     def __init__(self, config: PhysicsModelConfig, *, dtype: Optional[torch.dtype] = None,
                  device: Any = None) -> None:
@@ -136,6 +141,7 @@ class PhysicsFuzzyModel(nn.Module):
         dtype = dtype or torch.float64
         self.n_states, self.n_controls, self.n_params = 15, 3, config.n_params
         self.n_rules, self.dt, self.substeps = int(config.n_rules), float(config.dt), int(config.substeps)
+        self.rules_active = bool(config.rules_active)
         self.physics = SecantPhysics(Vehicle.from_dict(config.vehicle), config.param_names, config.lower,
                                      config.nominal, config.upper, dtype=dtype, knots=int(config.knots))
         self.actuators = ActuatorLags(config.vehicle, config.param_names, dtype=dtype)
@@ -152,11 +158,12 @@ class PhysicsFuzzyModel(nn.Module):
 
     def extra_repr(self) -> str:
         cfg = self.config
-        return (f"params={list(cfg.param_names)}, rules={cfg.n_rules}, premise_states={list(cfg.premise_states)}, "
-                f"dt={cfg.dt}, substeps={cfg.substeps}")
+        return (f"params={list(cfg.param_names)}, rules={cfg.n_rules}{'' if cfg.rules_active else ' (dropped)'}, "
+                f"premise_states={list(cfg.premise_states)}, dt={cfg.dt}, substeps={cfg.substeps}")
 
     def num_parameters(self) -> int:
-        return sum(p.numel() for p in self.parameters())
+        """Learned values in use (0 when the rules were dropped)."""
+        return sum(p.numel() for p in self.parameters()) if self.rules_active else 0
 
     def prepare_script(self) -> None:
         self.physics.prepare_script()
@@ -179,7 +186,11 @@ class PhysicsFuzzyModel(nn.Module):
 
     def derivative(self, x: torch.Tensor, a: torch.Tensor, p: torch.Tensor, mass: torch.Tensor) -> torch.Tensor:
         """ẋ of the vehicle: x (batch, 12), actuator positions a (batch, 3), p (batch, param), mass (8, batch) ->
-        (batch, 12)."""
+        (batch, 12). Without rules the secant physics alone, its linear parameters folded into one right-hand
+        side (:meth:`SecantPhysics.folded_forces`)."""
+        if not self.rules_active:
+            f = self.physics.folded_forces(x, a, p)
+            return torch.cat([f[:, :6], self.physics.accelerations(f[:, 6:], mass)], dim=1)
         f0, dF = self.physics.secants(x, a, p)  # (batch, 12), (batch, param, 6)
         force = f0[:, 6:] + (dF * (1.0 + self.gains(x, p))).sum(1)
         return torch.cat([f0[:, :6], self.physics.accelerations(force, mass)], dim=1)
@@ -227,12 +238,16 @@ class PhysicsFuzzyModel(nn.Module):
 
     def checkpoint_payload(self) -> Dict[str, Any]:
         """Plain values and tensors only (``weights_only=True`` loading)."""
-        return {"model_kind": "physics", "model_config": self.config.to_dict(),
+        return {"model_class": type(self).__name__, "model_config": self.config.to_dict(),
                 "state_dict": {k: v.detach().clone() for k, v in self.state_dict().items()
                                if not k.startswith(("physics.", "actuators."))}}
 
     @classmethod
     def from_payload(cls, payload: Dict[str, Any]) -> "PhysicsFuzzyModel":
+        kind = payload.get("model_class", "PhysicsFuzzyModel" if payload.get("model_kind") == "physics" else None)
+        if kind != cls.__name__:
+            raise ValueError(f"the payload holds a {kind!r}, not a {cls.__name__}; load it with "
+                             f"neurofuzzy.tms.model_classes.model_from_payload")
         sd = payload["state_dict"]
         model = cls(PhysicsModelConfig.from_dict(payload["model_config"]), dtype=sd["anfis.consequent"].dtype)
         missing = model.load_state_dict(sd, strict=False)

@@ -28,12 +28,19 @@ The rest is known structure, exact:
   straight line at any attitude);
 - x, y, z and ψ enter only through the kinematics: translation and heading invariance hold by construction.
 
-**Cost.** A step is a few large tensor operations: every word of f (and the premises' z_j, z_j², and the angle
-rates J(η)ν(τ) of the midpoint's predictor) is a product of at most four columns of one vector, gathered and
-multiplied at once; one matrix product gives the rules' logits, their consequents and the predictor; one more
-gather-product-matmul gives the kinematics. Inside a rollout the state is kept feature-major (state, batch), so
-that every gather copies whole rows, and the tables are built once. :meth:`TakagiSugenoModel.flops_per_step`
-counts the floating-point operations of one vehicle-step by hand.
+**Cost.** A rollout runs in three passes. (1) What does not depend on the vehicle's motion, for all steps at
+once: the actuators' lags (a loop of one multiply-add a step), ā, and every product of the actuators and p̄ that a
+word holds (one column each: u²ā_s is then u · u · [ā_s]). (2) The loop over what feeds back, [φ, θ, ν]: every
+word left (and the premises' z_j, z_j², and the rates T(φ, θ)ν(τ) of the midpoint's predictor) is a product of at
+most four columns of one vector, gathered and multiplied at once; one matrix product gives the rules' consequents,
+their logits and the predictor; a parameter that multiplies every word (z_g) is not a word of its own but a
+second block of the consequents' rows, scaled by p̄_i (``_build_rollout_tables``); one more
+gather-product-matmul gives the midpoint's rates of φ and θ, of ψ, and the velocity in the level frame
+R_y(θ_½) R_x(φ_½) ν̄. (3) x, y, z and ψ, which no word reads, for all steps at once: ψ's increments summed in
+step order, ψ_½, and the position's increments R_z(ψ_½) (R_y R_x ν̄) Δτ summed in step order. The loop's state is
+feature-major (state, batch), so that every gather copies whole rows, and the tables are built once a call.
+``step`` is a rollout of one step. :meth:`TakagiSugenoModel.flops_per_step` counts the floating-point operations
+of one vehicle-step by hand.
 
 Shape:
     step:    x (batch, state) with state = 15 (12 vehicle states, 3 actuator positions), u (batch, control),
@@ -93,24 +100,32 @@ P_CARRIERS: Dict[str, Any] = {
 _DEFAULT_CARRIERS: Tuple[Word, ...] = (("sin theta",), ("u", "|u|"), ("u", "u", "m_r"), ("u", "u", "m_s"),
                                        ("m_n", "|m_n|"), ("u", "r"), ("u", "q"))
 
-# J(η_½) ν̄ as 20 products of [1, ν̄, sin, cos, sec of (φ, θ, ψ)_½], with their coefficient and row of η̇
-_KIN_COLUMNS = ("1", "u", "v", "w", "p", "q", "r", "sf", "st", "sp", "cf", "ct", "cp", "secf", "sect", "secp")
-_KIN_TERMS: Tuple[Tuple[int, float, Word], ...] = (
-    (0, 1.0, ("cp", "ct", "u")), (0, -1.0, ("sp", "cf", "v")), (0, 1.0, ("cp", "st", "sf", "v")),
-    (0, 1.0, ("sp", "sf", "w")), (0, 1.0, ("cp", "cf", "st", "w")),
-    (1, 1.0, ("sp", "ct", "u")), (1, 1.0, ("cp", "cf", "v")), (1, 1.0, ("sf", "st", "sp", "v")),
-    (1, -1.0, ("cp", "sf", "w")), (1, 1.0, ("st", "sp", "cf", "w")),
-    (2, -1.0, ("st", "u")), (2, 1.0, ("ct", "sf", "v")), (2, 1.0, ("ct", "cf", "w")),
-    (3, 1.0, ("p",)), (3, 1.0, ("sf", "st", "sect", "q")), (3, 1.0, ("cf", "st", "sect", "r")),
-    (4, 1.0, ("cf", "q")), (4, -1.0, ("sf", "r")),
-    (5, 1.0, ("sf", "sect", "q")), (5, 1.0, ("cf", "sect", "r")),
-)
 # T(φ, θ) ν(τ), the predictor's angle rates, as words of the first vector: (row, coefficient, word)
 _RATE_TERMS: Tuple[Tuple[int, float, Word], ...] = (
     (0, 1.0, ("p",)), (0, 1.0, ("sin phi", "sin theta", "sec theta", "q")),
     (0, 1.0, ("cos phi", "sin theta", "sec theta", "r")),
     (1, 1.0, ("cos phi", "q")), (1, -1.0, ("sin phi", "r")),
     (2, 1.0, ("sin phi", "sec theta", "q")), (2, 1.0, ("cos phi", "sec theta", "r")),
+)
+
+# The rollout's loop carries only what feeds back, [φ, θ, ν] (8, batch). The actuators follow their lags whatever the
+# vehicle does, so they (and every product of theirs or of p̄ alone) are computed for all steps before the loop; x, y,
+# z and ψ enter no word, so their kinematics is integrated after it, for all steps at once.
+_EXO_FACTORS = ("a_r", "a_s", "a_n", "m_r", "m_s", "m_n", "|m_r|", "|m_s|", "|m_n|")  # after [1, p̄]: per step
+_LOOP_STATE = ("phi", "theta", "u", "v", "w", "p", "q", "r")
+_LOOP_TAIL = ("|u|", "|v|", "|w|", "|p|", "|q|", "|r|", "sin phi", "sin theta", "cos phi", "cos theta", "sec phi",
+              "sec theta", "Y_cf", "N_cf")
+# The midpoint's kinematics as 15 products of [1, ν̄, sin, cos, sec of (φ, θ)_½] (row, coefficient, word): the rates
+# of φ and θ (rows 0, 1: T(φ, θ) ν̄), of ψ (row 2), and the velocity in the level frame R_y(θ) R_x(φ) (u, v, w)
+# (rows 3-5), which R_z(ψ_½) turns into ẋ, ẏ, ż after the loop
+_HALF_COLUMNS = ("1", "u", "v", "w", "p", "q", "r", "sf", "st", "cf", "ct", "secf", "sect")
+_HALF_TERMS: Tuple[Tuple[int, float, Word], ...] = (
+    (0, 1.0, ("p",)), (0, 1.0, ("sf", "st", "sect", "q")), (0, 1.0, ("cf", "st", "sect", "r")),
+    (1, 1.0, ("cf", "q")), (1, -1.0, ("sf", "r")),
+    (2, 1.0, ("sf", "sect", "q")), (2, 1.0, ("cf", "sect", "r")),
+    (3, 1.0, ("ct", "u")), (3, 1.0, ("st", "sf", "v")), (3, 1.0, ("st", "cf", "w")),
+    (4, 1.0, ("cf", "v")), (4, -1.0, ("sf", "w")),
+    (5, -1.0, ("st", "u")), (5, 1.0, ("ct", "sf", "v")), (5, 1.0, ("ct", "cf", "w")),
 )
 
 
@@ -188,24 +203,27 @@ class TakagiSugenoConfig:
         return cls(**d)
 
 
-def _gather_index(words: Sequence[Word], columns: Sequence[str]) -> List[int]:
+def _gather_index(words: Sequence[Word], columns: Sequence[str], factors: int = _FACTORS) -> List[int]:
     """Column indices of the words' factors, factor-major ((factor, word) flattened: all first factors, then all
-    second factors, ...), each word padded with the constant column 0 to :data:`_FACTORS` factors."""
+    second factors, ...), each word padded with the constant column 0 to ``factors`` factors."""
     where = {c: i for i, c in enumerate(columns)}
     table: List[List[int]] = []
     for word in words:
-        if len(word) > _FACTORS:
-            raise ValueError(f"word {word} has more than {_FACTORS} factors")
-        table.append([where[c] for c in word] + [0] * (_FACTORS - len(word)))
-    return [table[w][k] for k in range(_FACTORS) for w in range(len(words))]
+        if len(word) > factors:
+            raise ValueError(f"word {word} has more than {factors} factors")
+        table.append([where[c] for c in word] + [0] * (factors - len(word)))
+    return [table[w][k] for k in range(factors) for w in range(len(words))]
 
 
-def _products(cols: torch.Tensor, index: torch.Tensor, n: int) -> torch.Tensor:
-    """(n, batch): the products of four gathered rows of ``cols`` (rows, batch) each (``index`` factor-major),
-    as two multiplications of whole blocks."""
-    g = cols.index_select(0, index).view(4, n, cols.shape[1])
-    h = g[:2] * g[2:]
-    return h[0] * h[1]
+def _factors(words: Sequence[Word]) -> int:
+    return max([1] + [len(w) for w in words])
+
+
+def _products(cols: torch.Tensor, index: torch.Tensor, n: int, factors: int = _FACTORS) -> torch.Tensor:
+    """(..., n, batch): the products of ``factors`` gathered rows of ``cols`` (..., rows, batch) each (``index``
+    factor-major), one gather and one product over the factors."""
+    shape = list(cols.shape[:-2]) + [factors, n, cols.shape[-1]]
+    return cols.index_select(-2, index).view(shape).prod(-3)
 
 
 class TakagiSugenoModel(nn.Module):
@@ -218,8 +236,17 @@ class TakagiSugenoModel(nn.Module):
     n_params: Final[int]
     n_rules: Final[int]
     n_words: Final[int]
-    n_terms: Final[int]
     dt: Final[float]
+    n_blocks: Final[int]
+    n_const: Final[int]
+    n_vary: Final[int]
+    n_loop: Final[int]
+    const_factors: Final[int]
+    vary_factors: Final[int]
+    loop_factors: Final[int]
+    half_factors: Final[int]
+    n_half: Final[int]
+    row_split: List[int]
 
     def __init__(self, config: TakagiSugenoConfig, *, dtype: Optional[torch.dtype] = None, device: Any = None
                  ) -> None:
@@ -243,18 +270,12 @@ class TakagiSugenoModel(nn.Module):
             if w not in words:
                 words.append(w)
         self.columns, self.words, self.regressors = columns, words, regressors
-        self.n_words, self.n_terms = len(words), len(_KIN_TERMS)
+        self.n_words = len(words)
         # the structure, rebuilt from the config (not in the state dict)
         fixed = {"persistent": False}
-        self.register_buffer("gather", torch.tensor(_gather_index(words, columns), dtype=torch.long, device=device),
-                             **fixed)
-        kin_words = [t[2] for t in _KIN_TERMS]
-        self.register_buffer("kin_gather", torch.tensor(_gather_index(kin_words, _KIN_COLUMNS), dtype=torch.long,
-                                                        device=device), **fixed)
-        kin = torch.zeros(6, len(_KIN_TERMS), **kw)
-        for i, (row, coef, _) in enumerate(_KIN_TERMS):
-            kin[row, i] = coef
-        self.register_buffer("kin_matrix_t", kin, **fixed)  # (6, terms): η̇ = this @ terms
+        longs = lambda v: torch.tensor(v, dtype=torch.long, device=device)  # noqa: E731
+        self.register_buffer("gather", longs(_gather_index(words, columns)), **fixed)
+        self._build_rollout_tables(words, fixed, kw)
         xi = torch.linspace(-0.5, 0.5, _STRIPS, **kw)
         length = float(Vehicle.from_dict(config.vehicle)["L"])
         self.register_buffer("strip_in", torch.stack([torch.ones_like(xi), length * xi], 1), **fixed)  # (strips, 2)
@@ -284,6 +305,83 @@ class TakagiSugenoModel(nn.Module):
         self.log_sigma = nn.Parameter(torch.zeros(self.n_rules, n_z, **kw), requires_grad=self.n_rules > 1)
         self.reset_parameters()
 
+    def _build_rollout_tables(self, words: List[Word], fixed: Dict[str, bool], kw: Dict[str, Any]) -> None:
+        """The rollout's words and tables (module docstring, "Cost"). Each word of :attr:`words` is split into
+
+        - a parameter whose carriers are every word (``"all"``, z_g), if it has one: its words are the other words
+          times p̄_i, so they share the other words' products and get a block of rows of the loop's matrix of their
+          own, the block's product scaled by p̄_i (one multiply-add of 6 C rows instead of a product per word);
+        - its exogenous factors (p̄, the actuators, their means): one precomputed column, constant over the rollout
+          (``K:``, products of p̄ alone) or one per step (``V:``, computed for all steps before the loop);
+        - its state factors (of [φ, θ, ν], |ν|, sin, cos, sec of (φ, θ), the cross flow): multiplied in the loop.
+
+        The loop's word is the exogenous column times the state factors; equal ones (as sets) are one word."""
+        device = kw["device"]
+        longs = lambda v: torch.tensor(v, dtype=torch.long, device=device)  # noqa: E731
+        config, c = self.config, self.n_rules
+        p_cols = [f"P:{n}" for n in config.param_names]
+        exo = set(p_cols) | set(_EXO_FACTORS)
+        blocks = [n for n in config.param_names
+                  if config.features == "physical" and P_CARRIERS.get(n, _DEFAULT_CARRIERS) == "all"]
+        block_of = {f"P:{n}": i + 1 for i, n in enumerate(blocks)}
+        const_mono: List[Word] = [()]
+        vary_mono: List[Word] = []
+        loop_words: List[Word] = []
+        keys: List[Word] = []
+        placed: List[Tuple[int, int]] = []  # (block, loop word) of each word
+        for w in words:
+            rest = list(w)
+            b = 0
+            for f in w:
+                if f in block_of:
+                    b = block_of[f]
+                    rest.remove(f)
+                    break
+            e = tuple(sorted(f for f in rest if f in exo))
+            st = tuple(f for f in rest if f not in exo)
+            if any(f not in p_cols for f in e):
+                if e not in vary_mono:
+                    vary_mono.append(e)
+                lw: Word = ("V:" + "*".join(e),) + st
+            elif e:
+                if e not in const_mono:
+                    const_mono.append(e)
+                lw = ("K:" + "*".join(e),) + st
+            else:
+                lw = st or ("1",)
+            key = tuple(sorted(lw))
+            if key not in keys:
+                keys.append(key)
+                loop_words.append(lw)
+            placed.append((b, keys.index(key)))
+        loop_columns = (["1"] + ["K:" + "*".join(e) for e in const_mono[1:]] + ["V:" + "*".join(e) for e in vary_mono]
+                        + list(_LOOP_STATE) + list(_LOOP_TAIL))
+        self.loop_words, self.loop_columns, self.block_params = loop_words, loop_columns, blocks
+        self.n_blocks, self.n_const, self.n_vary, self.n_loop = len(blocks), len(const_mono), len(vary_mono), len(
+            loop_words)
+        self.const_factors, self.vary_factors, self.loop_factors = (_factors(const_mono), _factors(vary_mono),
+                                                                    _factors(loop_words))
+        self.register_buffer("const_gather", longs(_gather_index(const_mono, ["1"] + p_cols, self.const_factors)),
+                             **fixed)
+        self.register_buffer("vary_gather", longs(_gather_index(vary_mono, ["1"] + p_cols + list(_EXO_FACTORS),
+                                                                self.vary_factors)), **fixed)
+        self.register_buffer("loop_gather", longs(_gather_index(loop_words, loop_columns, self.loop_factors)),
+                             **fixed)
+        self.register_buffer("loop_target", longs([b * len(loop_words) + j for b, j in placed]), **fixed)
+        self.register_buffer("loop_word", longs([j for _, j in placed]), **fixed)
+        self.register_buffer("block_rows", longs([1 + list(config.param_names).index(n) for n in blocks]), **fixed)
+        # the loop's matrix rows: Δν of the rules (6 C) for each block (the first: no parameter), the logits (C > 1)
+        self.row_split = [6 * c] * (1 + len(blocks)) + ([c] if c > 1 else []) + [2]
+        # the midpoint's kinematics: (rows, terms), the rates of φ, θ (used in the loop) and Δτ × the rest (kept)
+        kin = torch.zeros(6, len(_HALF_TERMS), **kw)
+        for i, (row, coef, _) in enumerate(_HALF_TERMS):
+            kin[row, i] = coef if row < 2 else coef * self.dt
+        half_words = [t[2] for t in _HALF_TERMS]
+        self.n_half, self.half_factors = len(half_words), _factors(half_words)
+        self.register_buffer("half_gather", longs(_gather_index(half_words, _HALF_COLUMNS, self.half_factors)),
+                             **fixed)
+        self.register_buffer("half_matrix", kin, **fixed)
+
     @torch.no_grad()
     def reset_parameters(self) -> None:
         """Θ = 0 (the model starts as the mean increment m_Δ), premises at the centre with unit width."""
@@ -301,19 +399,32 @@ class TakagiSugenoModel(nn.Module):
         return self.theta.numel() + (self.centres.numel() + self.log_sigma.numel() if self.n_rules > 1 else 0)
 
     def flops_per_step(self) -> int:
-        """Floating-point operations of one vehicle-step, counted by hand from :meth:`step`'s operations (an
-        elementwise operation, a comparison of the clamps or a transcendental function counts 1 per element; a
-        matrix product (n, k) @ (k, m) 2 k m per row; gathers and copies count 0)."""
-        c, k = self.n_rules, self.n_words
-        out = c * 7 + 3 if c > 1 else 9
-        flops = 2 * 3 + 3 + 2 * 2 * 3  # saturation, a − s, the two lags' multiply-adds
-        flops += 6 + 3 + 3 * 2  # |ν|, |ā|, sin, cos, 1/cos of (φ, θ)
-        flops += 2 * 2 * _STRIPS + 2 * _STRIPS + 2 * _STRIPS * 2  # the cross flow along the strips
-        flops += (_FACTORS - 1) * k + 2 * k * out  # the words' products, the one matrix product
+        """Floating-point operations per vehicle of one :meth:`step` (a rollout of one step, x with its actuator
+        columns), counted by hand from its operations the way :func:`neurofuzzy.tms.cost.count_flops` counts aten
+        operations: a pointwise operation (a multiply-add, a clamp, a transcendental function too) 1 per output
+        element, a matrix product (n, k) @ (k, m) 2 k m per column (+ 1 per element for the add of ``addmm``), a
+        reduction (prod, sum, softmax, cumsum, the extremes of the divergence check) 1 per input element; gathers,
+        copies and the tables built from the weights (whatever the batch) count 0."""
+        c, n_p = self.n_rules, self.n_params
+        rows = sum(self.row_split)
+        # once per vehicle and call: p̄, the lags' factors e^{−Δτ/T} (1/T, ·, exp), 1 − e^{−Δτ/T},
+        # (T/Δτ)(1 − e^{−Δτ/T}) (/, 1/T, ·, expm1, −, ·), −limits, the products of p̄
+        flops = 2 * n_p + 3 * 3 + 3 + 6 * 3 + 3 + self.const_factors * self.n_const
+        # per step before the loop: saturation, the pull (1 − e^{−Δτ/T}) s, the lag, ā, |ā|, the exogenous columns
+        flops += 3 + 3 + 3 + 2 * 3 + 3 + self.vary_factors * self.n_vary
+        # the loop: cos, sin, 1/cos of (φ, θ); the cross flow along the strips; |ν|
+        flops += 3 * 2 + (2 * 2 * _STRIPS + 2 * _STRIPS + 2 * _STRIPS * 2) + 6
+        flops += self.loop_factors * self.n_loop + 2 * self.n_loop * rows  # the words' products, the matrix product
+        flops += 6 * c * self.n_blocks  # each block's multiply-add
         if c > 1:
-            flops += 4 * c + 2 * 6 * c  # softmax (exp, sum, divide, max), the rules' weighted sum
-        flops += 2 * 6 + 6 + 2 * 3 + 3 * 3 + 3  # bound, ν(τ+1), ν̄, η_½, sin/cos/sec of η_½
-        flops += (_FACTORS - 1) * self.n_terms + 2 * self.n_terms * 6  # the kinematics' products and sum
+            flops += c + 6 * c + 6 * c  # softmax, the rules' weighted sum
+        flops += 6 + 2 + 3 * 2 + 6  # the increment box, (φ, θ)_½, their cos, sin, 1/cos, ν̄
+        flops += self.half_factors * self.n_half + (2 * self.n_half * 2 + 2) + 2 * self.n_half * 4 + 6  # kinematics,
+        # ν(τ+1)
+        # after the loop: ψ's running sum (2 elements for one step), its predictor (sin, cos, ·, ·, +, cos, /, +), the
+        # sin and cos of ψ_½, R_z(ψ_½) (4 ·, −, +), the position's running sum
+        flops += 2 + 8 + 2 + 6 + 3 * 2
+        flops += 2 * 12  # the divergence check: the extremes of the vehicle states
         return flops
 
     # --- the tables the step reads (built once per rollout) --------------------------------------------------
@@ -343,14 +454,22 @@ class TakagiSugenoModel(nn.Module):
         parts.append(self.rate_matrix)
         return torch.cat(parts, 1)
 
-    def _constants(self, p: torch.Tensor) -> List[torch.Tensor]:
-        """Per-vehicle constants of the step, feature-major: [1, p̄] (1 + param, batch), the saturation limits, the
-        lag decay and mean factor (control, batch), the increment box's ends (6, 1)."""
-        pbar = (p - self.p_nominal) / self.p_half
-        head = torch.cat([torch.ones_like(p[:, :1]), pbar], 1).t().contiguous()
-        return [head, self.actuators.limits(p).t().contiguous(), self.actuators.decay(p, self.dt).t().contiguous(),
-                self.actuators.mean_factor(p, self.dt).t().contiguous(), self.increment_low.unsqueeze(1),
-                self.increment_high.unsqueeze(1)]
+    @torch.jit.export
+    def loop_matrix(self) -> torch.Tensor:
+        """(rows, loop words): :meth:`step_matrix` on the rollout's words (:meth:`_build_rollout_tables`), rows
+        [Δν of the rules (C · 6) for each block, the logits (C > 1 only), the predictor's rates of φ and θ (2)]."""
+        c, n, nb = self.n_rules, self.n_loop, self.n_blocks
+        sm = self.step_matrix()  # (words, out): [logits (C > 1), Δν (C · 6), rates (3)]
+        lo = c if c > 1 else 0
+        dnu = torch.zeros((1 + nb) * n, 6 * c, dtype=sm.dtype, device=sm.device)
+        dnu = dnu.index_add(0, self.loop_target, sm[:, lo:lo + 6 * c]).view(1 + nb, n, 6 * c)
+        rest = torch.zeros(n, lo + 2, dtype=sm.dtype, device=sm.device)  # a block's words have no logit or rate
+        rest = rest.index_add(0, self.loop_word, torch.cat([sm[:, :lo], sm[:, lo + 6 * c:lo + 6 * c + 2]], 1))
+        return torch.cat([dnu.transpose(1, 2).reshape((1 + nb) * 6 * c, n), rest.t()], 0).contiguous()
+
+    def _head(self, p: torch.Tensor) -> torch.Tensor:
+        """[1, p̄] (1 + param, batch)."""
+        return torch.cat([torch.ones_like(p[:, :1]), (p - self.p_nominal) / self.p_half], 1).t()
 
     # --- the map, feature-major: every tensor of a step is (features, batch), so each gather copies whole rows --
     def _columns(self, x: torch.Tensor, am: torch.Tensor, head: torch.Tensor) -> torch.Tensor:
@@ -365,41 +484,15 @@ class TakagiSugenoModel(nn.Module):
         """(words, batch): each word the product of its four gathered columns."""
         return _products(cols, self.gather, self.n_words)
 
-    def _advance(self, x: torch.Tensor, u: torch.Tensor, head: torch.Tensor, lim: torch.Tensor, decay: torch.Tensor,
-                 mean_factor: torch.Tensor, low: torch.Tensor, high: torch.Tensor, matrix: torch.Tensor
-                 ) -> torch.Tensor:
-        """One step without the divergence mark, feature-major: x (15, batch), the command u (control, batch),
-        ``matrix`` (out, words) -> (15, batch)."""
-        b = x.shape[1]
-        s = torch.clamp(u, -lim, lim)
-        da = x[12:15] - s
-        a1 = torch.addcmul(s, da, decay)
-        am = torch.addcmul(s, da, mean_factor)  # ā
-        out = torch.mm(matrix, self._words(self._columns(x, am, head)))  # (out, batch)
-        c = self.n_rules
-        if c > 1:
-            w = torch.softmax(out[:c], 0)  # (rules, batch): w̄_c
-            dnu = (w.unsqueeze(1) * out[c:7 * c].view(c, 6, b)).sum(0)
-            rates = out[7 * c:]
-        else:
-            dnu, rates = out[:6], out[6:]
-        dnu = torch.clamp(dnu, low, high)
-        nu0 = x[6:12]
-        nu1 = nu0 + dnu
-        ang = torch.add(x[3:6], rates, alpha=0.5 * self.dt)  # the angles at the midpoint
-        cm = torch.cos(ang)
-        kin = torch.cat([head[:1], torch.add(nu0, dnu, alpha=0.5), torch.sin(ang), cm, torch.reciprocal(cm)], 0)
-        terms = _products(kin, self.kin_gather, self.n_terms)
-        eta1 = torch.addmm(x[:6], self.kin_matrix_t, terms, alpha=self.dt)
-        return torch.cat([eta1, nu1, a1], 0)
-
     def _mark(self, xs: torch.Tensor) -> torch.Tensor:
         """A vehicle state that is not finite or leaves the divergence box makes the vehicle NaN from then on:
         xs (batch, time, 15) -> the same."""
         veh = xs[..., :12]
-        bad = ~torch.isfinite(veh).all(-1) | (veh < self.bound_low).any(-1) | (veh > self.bound_high).any(-1)
-        if not bool(bad.any()):
+        # the common case in one pass over the states: the extremes of each state (NaN propagates through them)
+        lo, hi = veh.amin((0, 1)), veh.amax((0, 1))
+        if bool((torch.isfinite(lo) & torch.isfinite(hi) & (lo >= self.bound_low) & (hi <= self.bound_high)).all()):
             return xs
+        bad = ~torch.isfinite(veh).all(-1) | (veh < self.bound_low).any(-1) | (veh > self.bound_high).any(-1)
         bad = torch.cummax(bad.to(torch.int32), dim=1)[0] > 0  # (batch, time)
         veh = torch.where(bad.unsqueeze(-1), torch.full_like(veh, math.nan), veh)
         return torch.cat([veh, xs[..., 12:]], -1)
@@ -411,11 +504,9 @@ class TakagiSugenoModel(nn.Module):
 
     @torch.jit.export
     def transition(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """One step of Δτ without the divergence mark (what training differentiates): x (batch, 12 or 15), the
-        command u (batch, control) -> (batch, 15)."""
-        x = self.initial_state(x, u, p)
-        k = self._constants(p)
-        return self._advance(x.t(), u.t(), k[0], k[1], k[2], k[3], k[4], k[5], self.step_matrix().t()).t()
+        """One step of Δτ without the divergence mark (what training differentiates; a rollout of one step): x
+        (batch, 12 or 15), the command u (batch, control) -> (batch, 15)."""
+        return self.rollout_unmarked(x, u.unsqueeze(1), p)[:, 1]
 
     @torch.jit.export
     def step(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -428,16 +519,77 @@ class TakagiSugenoModel(nn.Module):
 
     @torch.jit.export
     def rollout_unmarked(self, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """:meth:`rollout` without the divergence mark (training windows): -> (batch, time + 1, 15)."""
-        x = self.initial_state(x0, u[:, 0], p).t().contiguous()  # (15, batch)
-        uf = u.permute(1, 2, 0).contiguous()  # (time, control, batch)
-        k = self._constants(p)
-        matrix = self.step_matrix().t().contiguous()
-        xs = [x]
-        for t in range(uf.shape[0]):
-            x = self._advance(x, uf[t], k[0], k[1], k[2], k[3], k[4], k[5], matrix)
-            xs.append(x)
-        return torch.stack(xs, dim=0).permute(2, 0, 1)  # (batch, time + 1, 15)
+        """:meth:`rollout` without the divergence mark (training windows): -> (batch, time + 1, 15).
+
+        Three passes, feature-major ((features, batch) per step, so that every gather copies whole rows): the
+        actuators and the exogenous columns for all steps; the loop over [φ, θ, ν]; ψ and the position for all
+        steps (their increments, then running sums: the same additions, in the same order, as step by step)."""
+        x = self.initial_state(x0, u[:, 0], p).t()  # (15, batch)
+        b, n, c, nb, dt = x.shape[1], u.shape[1], self.n_rules, self.n_blocks, self.dt
+        head = self._head(p)  # (1 + param, batch)
+        lim = self.actuators.limits(p).t()
+        decay = self.actuators.decay(p, dt).t()  # (control, batch)
+        const = _products(head, self.const_gather, self.n_const, self.const_factors)  # (const, batch): 1, p̄ products
+        scale = head.index_select(0, self.block_rows).unbind(0)  # each block's p̄_i (batch,)
+        # the actuators: a(τ+1) = e^{−Δτ/T} a + (1 − e^{−Δτ/T}) s, s = sat(command)
+        s = torch.clamp(u.permute(1, 2, 0), -lim, lim)  # (time, control, batch)
+        a = x[12:15]
+        acts = [a]
+        for pull in (s * (1.0 - decay)).unbind(0):
+            a = torch.addcmul(pull, decay, a)
+            acts.append(a)
+        act = torch.stack(acts, 0)  # (time + 1, control, batch)
+        am = torch.addcmul(s, act[:-1] - s, self.actuators.mean_factor(p, dt).t())  # ā (time, control, batch)
+        matrix = self.loop_matrix()
+        low, high = self.increment_low.unsqueeze(1), self.increment_high.unsqueeze(1)
+        rate_matrix, kept_matrix = self.half_matrix[:2], self.half_matrix[2:]
+        ones = const[:1]
+        y = torch.cat([x[3:5], x[6:12]], 0)  # [φ, θ, ν] (8, batch)
+        ys = [y]
+        kept: List[torch.Tensor] = []
+        chunk = max(1, 16384 // b)  # steps whose exogenous columns are made at once (a temporary of ~1 MB)
+        for start in range(0, n, chunk):
+            k = min(chunk, n - start)
+            am_k = am[start:start + k]
+            base = torch.cat([head.unsqueeze(0).expand(k, head.shape[0], b), act[start:start + k], am_k, am_k.abs()],
+                             1)
+            vary = _products(base, self.vary_gather, self.n_vary, self.vary_factors)  # (k, vary, batch)
+            for exo in vary.unbind(0):
+                ang, nu = y.split([2, 6])
+                cos = torch.cos(ang)
+                f = torch.mm(self.strip_in, y[3:8:4])  # (strips, batch): the cross flow v + x_k r along the hull
+                cf = torch.mm(self.strip_out, f * f.abs())  # (2, batch): mean of |f| f and of ξ |f| f
+                cols = torch.cat([const, exo, y, nu.abs(), torch.sin(ang), cos, torch.reciprocal(cos), cf], 0)
+                out = torch.mm(matrix, _products(cols, self.loop_gather, self.n_loop, self.loop_factors)).split(
+                    self.row_split)
+                dnu = out[0]
+                for j in range(nb):
+                    dnu = torch.addcmul(dnu, out[j + 1], scale[j])
+                if c > 1:
+                    w = torch.softmax(out[nb + 1], 0)  # (rules, batch): w̄_c
+                    dnu = (w.unsqueeze(1) * dnu.view(c, 6, b)).sum(0)
+                dnu = torch.clamp(dnu, low, high)
+                ang_half = torch.add(ang, out[-1], alpha=0.5 * dt)  # φ, θ at the midpoint
+                cos = torch.cos(ang_half)
+                nu_mean = torch.add(nu, dnu, alpha=0.5)
+                half = torch.cat([ones, nu_mean, torch.sin(ang_half), cos, torch.reciprocal(cos)], 0)
+                terms = _products(half, self.half_gather, self.n_half, self.half_factors)
+                y = torch.cat([torch.addmm(ang, rate_matrix, terms, alpha=dt), nu + dnu], 0)
+                ys.append(y)
+                kept.append(torch.mm(kept_matrix, terms))  # Δτ [ψ̇, the level frame's velocity] at the midpoint
+        ys_all = torch.stack(ys, 1)  # (8, time + 1, batch)
+        rest = torch.stack(kept, 1)  # (4, time, batch)
+        # ψ(τ+1) = ψ + Δτ ψ̇(η_½, ν̄), summed in step order; its predictor ψ_½ = ψ + (Δτ/2) ψ̇(η, ν(τ))
+        psi = torch.cumsum(torch.cat([x[5:6].unsqueeze(1), rest[:1]], 1), 1)  # (1, time + 1, batch)
+        phi, theta, q, r = ys_all[0, :-1], ys_all[1, :-1], ys_all[6, :-1], ys_all[7, :-1]
+        psi_half = torch.add(psi[0, :-1], (torch.sin(phi) * q + torch.cos(phi) * r) / torch.cos(theta),
+                             alpha=0.5 * dt)
+        sp, cp = torch.sin(psi_half), torch.cos(psi_half)
+        fx, fy, fz = rest[1], rest[2], rest[3]  # Δτ R_y(θ_½) R_x(φ_½) ν̄, turned by R_z(ψ_½)
+        dpos = torch.stack([cp * fx - sp * fy, sp * fx + cp * fy, fz], 0)
+        pos = torch.cumsum(torch.cat([x[:3].unsqueeze(1), dpos], 1), 1)  # (3, time + 1, batch)
+        xs = torch.cat([pos, ys_all[:2], psi, ys_all[2:], act.permute(1, 0, 2)], 0)  # (15, time + 1, batch)
+        return xs.permute(2, 1, 0)  # (batch, time + 1, 15)
 
     @torch.jit.export
     def rollout(self, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -451,14 +603,14 @@ class TakagiSugenoModel(nn.Module):
     @torch.jit.export
     def regressors_of(self, x: torch.Tensor, am: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """f (batch, regressors) in physical units: x (batch, 15), ā (batch, control), p (batch, param)."""
-        words = self._words(self._columns(x.t(), am.t(), self._constants(p)[0]))
+        words = self._words(self._columns(x.t(), am.t(), self._head(p)))
         return words.index_select(0, self.regressor_rows).t()
 
     @torch.jit.export
     def premise_values(self, x: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """z (batch, premise) in physical units: x (batch, 15)."""
         xt = x.t()
-        words = self._words(self._columns(xt, xt[12:15], self._constants(p)[0]))
+        words = self._words(self._columns(xt, xt[12:15], self._head(p)))
         return words.index_select(0, self.premise_rows).t()
 
     @torch.jit.export

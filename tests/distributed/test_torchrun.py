@@ -144,14 +144,14 @@ def test_two_ranks_give_the_single_process_run(request, reference_run):
 
 def _killed_mid_tms(out: Path) -> None:
     """A two-rank launch whose rank 1 dies after its candidate: stopped, named, the finished work on disk."""
-    env = _env(NF_TEST_DIE_RANK="1", NF_TEST_DIE_WHEN="candidate_C2.pt")  # rank 1 dies after its candidate
+    env = _env(NF_TEST_DIE_RANK="1", NF_TEST_DIE_WHEN="candidate_physics_C2.pt")  # rank 1 dies after its candidate
     proc, seconds = torchrun(JOB, CONFIG, out, env=env)
     assert proc.returncode != 0 and seconds < LIMIT_S
     assert "injected fault" in proc.stderr
     assert "rank      : 1" in proc.stderr and "exitcode  : 1" in proc.stderr  # torchrun's summary names it
     record = json.loads((out / "run.json").read_text())
     assert set(record["stages"]) == {"simulate"}  # the finished stage is kept ...
-    assert (out / "checkpoints/candidate_C2.pt").exists()  # ... and the finished candidate
+    assert (out / "checkpoints/candidate_physics_C2.pt").exists()  # ... and the finished candidate
     assert not (out / "summary.json").exists()
 
 

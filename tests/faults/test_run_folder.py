@@ -86,7 +86,7 @@ def resume(out: Path) -> int:
 
 
 @pytest.mark.parametrize("name, stage", [("train.pt", "simulate"), ("test.pt", "simulate"),
-                                         ("checkpoints/candidate_C1.pt", "tms")])
+                                         ("checkpoints/candidate_physics_C1.pt", "tms")])
 def test_a_changed_input_of_a_resumed_run_is_named(reference, tmp_path, capsys, name, stage):
     out = copy_run(reference, tmp_path, undo=("export", "report"))
     flip(out / name)
@@ -98,8 +98,8 @@ def test_a_changed_input_of_a_resumed_run_is_named(reference, tmp_path, capsys, 
 def test_a_damaged_checkpoint_is_named_even_without_the_record(reference, tmp_path, capsys):
     """A stage not yet done has no digests in run.json: the file's own content hash catches the flip."""
     out = copy_run(reference, tmp_path, undo=("tms", "proximity", "infosets", "export", "report"))
-    flip(out / "checkpoints" / "candidate_C1.pt")
-    line = one_line(capsys, resume(out), "candidate_C1.pt", "content hash mismatch")
+    flip(out / "checkpoints" / "candidate_physics_C1.pt")
+    line = one_line(capsys, resume(out), "candidate_physics_C1.pt", "content hash mismatch")
     assert "delete" not in line and not (out / "predictor.ts").exists()
 
 
@@ -107,7 +107,7 @@ def test_weights_that_disagree_with_their_result_stop_the_export(reference, tmp_
     """A checkpoint whose weights were changed and whose hash was made anew (an edit, not damage) is caught by
     re-evaluating the selected model before export: its ε-level is not the reported one."""
     out = copy_run(reference, tmp_path, undo=("tms", "proximity", "infosets", "export", "report"))
-    path = out / "checkpoints" / "candidate_C1.pt"
+    path = out / "checkpoints" / "candidate_physics_C1.pt"
     fp = RunConfig.from_toml(TINY).fingerprint()
     ck = load_checkpoint(path, kind=RESULT_KIND, fingerprint=fp)
     ck = {"result": copy.deepcopy(ck["result"]), "model": copy.deepcopy(ck["model"])}  # the payload, no header
@@ -116,7 +116,7 @@ def test_weights_that_disagree_with_their_result_stop_the_export(reference, tmp_
                and "consequent" in k)
     model["state_dict"][key] = model["state_dict"][key] + 0.05
     save_checkpoint(path, ck, kind=RESULT_KIND, fingerprint=fp)
-    one_line(capsys, resume(out), "candidate_C1.pt", "the weights and the reported result disagree")
+    one_line(capsys, resume(out), "candidate_physics_C1.pt", "the weights and the reported result disagree")
     assert not (out / "predictor.ts").exists() and not (out / "predictor.pt2").exists()
 
 

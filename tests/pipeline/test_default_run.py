@@ -41,9 +41,9 @@ def test_training_states_lie_in_the_tube_around_the_predictions_at_the_reported_
     s = sel["scores"]["train"]["epsilon"]
     split = make_split("train", load_maneuver_set(out / "train.pt"), RunConfig.from_toml())
     from neurofuzzy.train import load_checkpoint
-    from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
+    from neurofuzzy.tms.model_classes import model_from_payload
 
-    model = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "selected.pt"))
+    model = model_from_payload(load_checkpoint(out / "selected.pt"))
     d, dt = split.data, model.z_mean.dtype
     from neurofuzzy.tms.flight import fly
 

@@ -24,6 +24,7 @@ from neurofuzzy.pipeline import RUN_FILES, RunConfig, run_pipeline
 from neurofuzzy.pipeline.report import candidates_of
 from neurofuzzy.pipeline.simulate import make_split, make_splits
 from neurofuzzy.tms.flight import fly
+from neurofuzzy.tms.model_classes import model_from_payload
 from neurofuzzy.tms.physics_model import PhysicsFuzzyModel
 from neurofuzzy.tms.scores import score_predictions
 from neurofuzzy.tms.selection import SELECTING, SPLITS, CandidateResult
@@ -59,7 +60,7 @@ def splits(tiny):
 def selected_model(tiny):
     _, out, _, _ = tiny
     ck = load_checkpoint(out / RUN_FILES["selected"], kind="selected-model")
-    return PhysicsFuzzyModel.from_payload(ck).eval()
+    return model_from_payload(ck).eval()
 
 
 def _check_run(run: Path) -> subprocess.Popen:
@@ -68,9 +69,10 @@ def _check_run(run: Path) -> subprocess.Popen:
 
 
 def _first_adequate(candidates: list, eps_star: float):
-    """The selection rule, restated: the first candidate in (rules, parameters) order with ε ≤ ε* on every
-    selecting split (a missing/non-finite ε, written as null, is not adequate)."""
-    order = sorted((c for c in candidates if c["kind"] == "candidate"), key=lambda c: (c["rules"], c["parameters"]))
+    """The selection rule, restated: the first candidate in (counted flops, rules, parameters) order with ε ≤ ε*
+    on every selecting split (a missing/non-finite ε, written as null, is not adequate)."""
+    order = sorted((c for c in candidates if c["kind"] == "candidate"),
+                   key=lambda c: (c["cost"]["flops"], c["rules"], c["parameters"]))
     ok = [c for c in order if all((c["scores"][s]["epsilon"] is not None) and c["scores"][s]["epsilon"] <= eps_star
                                   for s in SELECTING)]
     return ok[0]["name"] if ok else None
@@ -82,7 +84,8 @@ def test_every_output_file_exists(tiny):
     assert result.selected is not None and summary["selected"] == result.selected.name  # the config is tuned so
     for key, name in RUN_FILES.items():
         assert (out / name).exists(), key
-    assert any((out / RUN_FILES["checkpoints"]).glob("candidate_C*.pt"))
+    assert {p.name for p in (out / RUN_FILES["checkpoints"]).glob("candidate_*.pt")} == {
+        "candidate_ts_physical_C1.pt", "candidate_physics_C1.pt", "candidate_physics_C2.pt"}
     assert any((out / RUN_FILES["tensorboard"]).iterdir())
     assert summary["predictor"] == {"torchscript": "predictor.ts", "export": "predictor.pt2"}
 
@@ -94,16 +97,22 @@ def test_summary_candidates_read_back_and_match_the_table(tiny):
     as_json = [json.loads(json.dumps(r.to_json())) for r in rows]  # (to_json keeps tuples; JSON has lists)
     assert as_json == summary["candidates"]  # the one schema, both ways
     assert as_json == [json.loads(json.dumps(r.to_json())) for r in result.results]
-    assert [r.name for r in rows] == ["C=1", "C=2", "nominal ODE", "secant physics", "ARX"]
+    # the candidates in complexity order (counted flops per vehicle-step), then the baselines
+    assert [r.name for r in rows] == ["TS physical C=1", "physics C=1", "physics C=2", "nominal ODE", "ARX"]
+    flops = [r.cost["flops"] for r in rows[:3]]
+    assert flops == sorted(flops) and all(isinstance(f, int) and f > 0 for f in flops)
+    assert [r.model_class for r in rows] == ["TakagiSugenoModel", "PhysicsFuzzyModel", "PhysicsFuzzyModel", "",
+                                             "ARXModel"]
     assert all(set(r.scores) == set(SPLITS) for r in rows)
     table = (out / RUN_FILES["table"]).read_text().strip().splitlines()
     body = [[cell.strip() for cell in line.strip("|").split("|")] for line in table[2:]]
     assert len(body) == len(rows)
     for cells, r in zip(body, rows):
         name = f"**{r.name}**" if r.name == summary["selected"] else r.name
-        assert cells[:3] == [name, "–" if r.rules is None else str(r.rules), str(r.parameters)]
+        assert cells[:5] == [name, r.model_class or "–", "–" if r.rules is None else str(r.rules),
+                             str(r.parameters), "–" if "flops" not in r.cost else f"{r.cost['flops']:,}"]
         assert cells[-1] == r.status
-        shown = [float(v) for v in cells[3:8]]  # ε per split, then test on the vertices: 3 significant digits
+        shown = [float(v) for v in cells[7:11] + cells[12:13]]  # ε per split, test on the vertices: 3 digits
         for v, want in zip(shown, [r.epsilon(s) for s in SPLITS] + [r.scores["test"].vertices]):
             assert v == pytest.approx(want, rel=5e-3)
 
@@ -118,7 +127,13 @@ def test_selection_rule_holds(tiny):
             assert c["adequate"] is adequate and c["status"] == ("adequate" if adequate else "inadequate")
         else:
             assert c["adequate"] is None and c["status"] == "baseline"
-    assert summary["selected"] == _first_adequate(summary["candidates"], eps_star) == "C=1"
+    assert summary["selected"] == _first_adequate(summary["candidates"], eps_star) == "physics C=1"
+    # the scale of complexity: at each ε the first candidate in complexity order adequate at ε* = ε
+    eps = [row["epsilon"] for row in summary["scale_of_complexity"]]
+    assert eps[0] == 0.05 and eps[-1] == 1000 and eps == sorted(eps)
+    assert [row["selected"] for row in summary["scale_of_complexity"]] == [
+        _first_adequate(summary["candidates"], e) for e in eps]
+    assert len({row["selected"] for row in summary["scale_of_complexity"]} - {None}) >= 2
     sel = next(c for c in summary["candidates"] if c["name"] == summary["selected"])
     assert summary["final"] == {"split": "test", "epsilon_level": sel["scores"]["test"]["epsilon"],
                                 "vertices": sel["scores"]["test"]["vertices"],
@@ -129,20 +144,20 @@ def test_no_adequate_candidate_selects_none_and_exits_1(tiny, tmp_path, capsys):
     variant = tmp_path / "strict.toml"  # ε* far below what any candidate reaches; one candidate, no baselines and
     # no eq. 7 polish (it would train for seconds to reach the unreachable); float32 rollouts, which the fixture's
     # run does not cover, so that check_run below holds them to their claims too
-    write_toml({"extends": str(TINY), "tms": {"epsilon_star": 1e-3, "rules": [1], "baselines": [],
-                                              "polish_epochs": 0, "dtype": "float32"}}, variant)
+    write_toml({"extends": str(TINY), "tms": {"epsilon_star": 1e-3, "rules": [1], "takagi_sugeno": [],
+                                              "baselines": [], "polish_epochs": 0, "dtype": "float32"}}, variant)
     out = tmp_path / "run"
     assert cli_main(["run", str(variant), "--out", str(out), "--quiet"]) == 1
     summary = json.loads((out / RUN_FILES["summary"]).read_text())
     assert summary["selected"] is None and summary["final"] is None and summary["predictor"] is None
     assert _first_adequate(summary["candidates"], 1e-3) is None
-    assert [c["status"] for c in summary["candidates"]] == ["inadequate", "baseline", "baseline"]
+    assert [c["status"] for c in summary["candidates"]] == ["inadequate", "baseline"]
     for key in ("torchscript", "export", "selected", "fig_trajectories"):
         assert not (out / RUN_FILES[key]).exists(), key
     assert "no candidate is adequate" in capsys.readouterr().out
     # a float32 model's reported ε bounds the float64 truth (not the truth rounded to float32)
     cfg = RunConfig.from_toml(variant)
-    model = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "checkpoints" / "candidate_C1.pt")["model"])
+    model = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "checkpoints" / "candidate_physics_C1.pt")["model"])
     assert model.anfis.consequent.dtype == torch.float32
     _assert_in_reported_tube(model, make_splits({s: load_maneuver_set(out / RUN_FILES[s]) for s in SPLITS}, cfg),
                              summary["candidates"][0])
@@ -173,7 +188,7 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
     assert "ok   predictor.ts: test ε-level = selected's" in good[0]
     assert bad_p.returncode == 1, bad_out[0] + bad_out[1]
     flagged = [line.split("recomputed")[0].strip() for line in bad_out[0].splitlines() if line.startswith("BAD")]
-    assert flagged == ["BAD  C=1: test epsilon", "BAD  predictor.ts: test ε-level = selected's",
+    assert flagged == ["BAD  physics C=1: test epsilon", "BAD  predictor.ts: test ε-level = selected's",
                        "BAD  predictor.ts: its epsilon_level attribute", "BAD  summary final.epsilon_level",
                        "BAD  information sets: j1_ratio (min, median, max × 2)",
                        "BAD  information sets: containment level (× 2)"]
@@ -185,7 +200,7 @@ def test_claims_reproduce_and_a_tampered_summary_fails(tiny, tmp_path):
 def _assert_in_reported_tube(model, splits: dict, candidate: dict) -> None:
     """Eq. 7 with the reported s: (x − x̂)ᵀ (s D_add)⁻¹ (x − x̂) ≤ 1 for every ok row and time of every split, x the
     float64 truth, x̂ the model flown from the commands in its own dtype; and s is the smallest such scale (the max is 1)."""
-    dtype = model.anfis.consequent.dtype
+    dtype = next(t for t in model.state_dict().values() if t.is_floating_point()).dtype
     with torch.no_grad():
         for name, split in splits.items():
             d = split.data
@@ -279,7 +294,7 @@ def test_exported_predictor_without_the_package(tiny, splits, selected_model, tm
     got = torch.load(tmp_path / "o.pt", weights_only=True)
     with torch.no_grad():
         eager = selected_model.rollout(test.states[:, 0], test.controls, test.params)
-    candidate = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "checkpoints" / "candidate_C1.pt")["model"])
+    candidate = PhysicsFuzzyModel.from_payload(load_checkpoint(out / "checkpoints" / "candidate_physics_C1.pt")["model"])
     with torch.no_grad():
         assert torch.equal(candidate.rollout(test.states[:, 0], test.controls, test.params), eager)
     assert torch.equal(got["r"], eager)  # TorchScript (its traced right-hand side) = the eager candidate
@@ -344,7 +359,7 @@ def _tiny_dict() -> dict:
     (lambda d: d["library"].update(bogus=1), r"^library\.bogus: unknown key \(valid keys in library: train, "
                                              r"validation, test, seeds, holdout_vectors, vector_seed, store_every, "
                                              r"chunk\)$"),
-    (lambda d: d["tms"].update(epochs=3), r"^tms\.epochs: unknown key \(valid keys in tms: rules, epsilon_star, "),
+    (lambda d: d["tms"].update(epochs=3), r"^tms\.epochs: unknown key \(valid keys in tms: takagi_sugeno, rules, epsilon_star, "),
     (lambda d: d["library"]["validation"].update(barrel_roll=1),
      r"^library\.validation\.barrel_roll: unknown maneuver kind \(valid: depth_heading, multisine, prbs, "),
     (lambda d: d["library"].update(seeds=[0, 1, 0]),

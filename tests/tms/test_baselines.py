@@ -2,6 +2,7 @@
 kinematics against closed forms, the choice on validation, divergence, TorchScript and checkpoints."""
 
 import math
+from dataclasses import replace
 import subprocess
 import sys
 
@@ -15,6 +16,7 @@ from neurofuzzy.tms import TrajectoryData
 from neurofuzzy.tms.baselines import (REGRESSOR_STATES, ARXModel, BaselineConfig, MLPModel, MLPTraining,
                                       baseline_from_payload, divergence, fit_arx, fit_baseline, fit_mlp, init_mlp,
                                       tune_arx, tune_mlp)
+from neurofuzzy.tms.baseline_fit import MLPTrainer, fit_arx_grid
 from neurofuzzy.tms.scores import Split, Splits, score_model
 from neurofuzzy.tms.selection import SPLITS
 from neurofuzzy.train import load_checkpoint, save_checkpoint
@@ -278,7 +280,7 @@ def test_tune_mlp_keeps_the_best_validated_width_and_epoch(kinematic):
     truth, data = kinematic
     validation = _split(_data(truth, q=4, seed=8))
     sched = MLPTraining(warm_steps=160, batch=64, warm_rows=2000, warm_validate_every=80, epochs=4,
-                        steps_per_epoch=1, windows=8, horizon_start=2, horizon_end=8, validate_every=2)
+                        steps_per_epoch=1, windows=8, horizon_start=2, horizon_end=8, validate_every=2, patience=0)
     model, trials, chosen = tune_mlp(data, validation, vehicle=VEHICLE, widths=(2, 12), schedule=sched, dtype=F64)
     assert [t.label for t in trials[:2]] == ["width 2/warm 40", "width 12/warm 40"]  # a quarter of the warm start
     width = min(trials[:2], key=lambda t: t.key).label.split("/")[0]
@@ -287,6 +289,41 @@ def test_tune_mlp_keeps_the_best_validated_width_and_epoch(kinematic):
     assert chosen.key == min(t.key for t in trials if t.label.startswith(width + "/"))
     assert chosen in trials and model.config.hidden == int(width.split()[1])
     assert score_model(model, validation).epsilon == pytest.approx(chosen.epsilon, rel=1e-9)
+
+
+def test_arx_grid_equals_separate_fits(heading):
+    _, data = heading
+    grid = fit_arx_grid(data, vehicle=VEHICLE, features=("linear", "physical_p"), frames=("kinematic", "heading"),
+                        ridges=(0.0, 1e-3))
+    assert sorted(grid) == sorted((f, fr) for f in ("linear", "physical_p") for fr in ("kinematic", "heading"))
+    x0, u, p = data.states[:, 0], data.controls, data.params
+    for (feats, frame), models in grid.items():
+        for ridge, m in zip((0.0, 1e-3), models):
+            ref = fit_arx(data, vehicle=VEHICLE, features=feats, frame=frame, ridge=ridge)
+            assert m.config == ref.config
+            for k, v in ref.state_dict().items():  # ridge 0 on these 480 rows is ill-conditioned: its rounding grows
+                torch.testing.assert_close(m.state_dict()[k], v, rtol=1e-9 if ridge else 1e-4, atol=1e-9 if ridge else 1e-5)
+            with torch.no_grad():
+                torch.testing.assert_close(m.rollout(x0, u, p), ref.rollout(x0, u, p), rtol=0, atol=1e-6,
+                                           equal_nan=True)  # a diverged fit diverges alike
+
+
+def test_mlp_rollouts_stop_when_validation_stops_improving(kinematic):
+    truth, data = kinematic
+    validation = _split(_data(truth, q=4, seed=8))
+    sched = MLPTraining(warm_steps=160, batch=64, warm_rows=2000, warm_validate_every=160, epochs=8, windows=8,
+                        horizon_start=2, horizon_end=8, validate_every=2, rollout_lr=10.0)  # the rollouts ruin it
+    key = lambda m: tuple(score_model(m, validation).__dict__[k] for k in ("epsilon",))  # noqa: E731
+    trainer = MLPTrainer(data, vehicle=VEHICLE, hidden=8, schedule=sched, dtype=F64)
+    trainer.warm_start(validate=key)
+    trainer.rollouts(key)
+    assert trainer.stopped_early and trainer.epochs_done == 2
+    assert [s for s, _ in trainer.history] == ["warm 160", "warm 160/rollout 2"]
+    assert trainer.best[1] == "warm 160"
+    again = MLPTrainer(data, vehicle=VEHICLE, hidden=8, schedule=replace(sched, patience=0), dtype=F64)
+    again.warm_start(validate=key)
+    again.rollouts(key)
+    assert not again.stopped_early and again.epochs_done == 8 and len(again.history) == 5
 
 
 def test_mlp_training_is_deterministic_and_lowers_the_error(kinematic):
@@ -346,7 +383,7 @@ def test_fit_baseline_says_how_it_was_tuned_and_round_trips(splits, tmp_path):
     res, model = fit_baseline("arx", data, splits, n_parameters=100, tms=tms, base=base)
     assert res.name == "ARX" and res.kind == "baseline" and set(res.scores) == set(SPLITS)
     assert res.message.startswith("ARX: ridge ") and "chosen on validation" in res.message
-    assert "among 9" in res.message and "diverged" not in res.message
+    assert "among 4" in res.message and "diverged" not in res.message  # 2 feature sets at the middle ridge, 2 more ridges
     assert "; test: median ε " in res.message and "(nominal ODE " in res.message
     assert res.scores["test"].epsilon < 1e-6  # the linear kinematic system is in its model class
     # the default schedule, sized to the data: 480 one-step rows get the floor of 200 warm-start steps

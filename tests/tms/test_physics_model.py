@@ -420,7 +420,7 @@ def test_checkpoint_payload_round_trip_gives_identical_rollouts():
     torch.save(model.checkpoint_payload(), buf)
     buf.seek(0)
     payload = torch.load(buf, weights_only=True)
-    assert payload["model_kind"] == "physics"
+    assert payload["model_class"] == "PhysicsFuzzyModel"
     back = PhysicsFuzzyModel.from_payload(payload)
     assert back.config == model.config
     x, u, p = _inputs(3, 6, 61)
@@ -481,3 +481,37 @@ def test_rollout_is_translation_and_heading_invariant():
     expect[..., 5] = r0[..., 5] + ang
     # paths of up to 18 m: rounding of cos/sin of the shifted heading, measured 1.4e-13
     torch.testing.assert_close(r1, expect, rtol=0, atol=1e-9)
+
+
+# --- the secant physics without rules: the linear parameters folded ------------------------------------------
+@pytest.mark.parametrize("knots", [1, 2])
+def test_dropped_rules_fold_the_linear_parameters_and_change_nothing_else(knots):
+    """A model whose rules were dropped (rules_active=False) evaluates the linear parameters (C_d, CL_δs, CL_δr
+    here) in one right-hand side at p_L; the same model with its rules kept at zero gains sums one secant per
+    parameter: the rollouts agree to rounding, for p on and beyond the support (the secants are flat there), and
+    the dropped model has no learned values and fewer force points."""
+    from dataclasses import replace
+
+    from neurofuzzy.dynamics import remus100
+    from neurofuzzy.tms.physics_model import model_config
+
+    names = ("z_g", "C_d", "CL_delta_s", "CL_delta_r")
+    lo, nom, hi = (0.016, 0.357, 0.63, 0.45), (0.02, 0.42, 0.7, 0.5), (0.024, 0.483, 0.77, 0.55)
+    cfg = model_config(remus100().to_dict(), names, lo, nom, hi, n_rules=1, knots=knots)
+    kept, dropped = PhysicsFuzzyModel(cfg), PhysicsFuzzyModel(replace(cfg, rules_active=False))
+    assert dropped.physics.fold and not dropped.physics.linear[0] and all(dropped.physics.linear[1:])
+    assert dropped.physics.n_fold_points + 1 < kept.physics.n_points  # p_L, p0 and z_g's knots against all
+    assert dropped.num_parameters() == 0 and kept.num_parameters() > 0
+    g = torch.Generator().manual_seed(7)
+    b = 24
+    x = torch.zeros(b, 12, dtype=torch.float64)
+    x[:, 3:] = 0.05 * torch.randn(b, 9, generator=g, dtype=torch.float64)
+    x[:, 6] += 1.5
+    u = torch.empty(b, 15, 3, dtype=torch.float64)
+    u[..., :2] = 0.3 * torch.randn(b, 15, 2, generator=g, dtype=torch.float64)
+    u[..., 2] = 900.0 + 500.0 * torch.rand(b, 15, generator=g, dtype=torch.float64)
+    lo_t, hi_t = torch.tensor(lo, dtype=torch.float64), torch.tensor(hi, dtype=torch.float64)
+    p = lo_t + (hi_t - lo_t) * (1.6 * torch.rand(b, 4, generator=g, dtype=torch.float64) - 0.3)  # some beyond
+    with torch.no_grad():
+        a, d = kept.rollout(x, u, p), dropped.rollout(x, u, p)
+    assert torch.allclose(d, a, rtol=1e-11, atol=1e-12), float((d - a).abs().max())

@@ -100,6 +100,26 @@ def test_rollout_and_step_shapes_from_12_and_15_columns():
         model.rollout(x0[:, :6], u, p)
 
 
+def test_rollout_gradients_are_the_step_by_step_gradients():
+    """Training differentiates through ``rollout_unmarked``: its loss and gradients (consequents, premises) are those
+    of the same steps taken one ``transition`` at a time, to rounding."""
+    model = _trained(n_rules=2, seed=17)
+    g = torch.Generator().manual_seed(18)
+    x0, u, p = _states(4, g), _commands(4, 12, g), _params(4, g)
+    learned = [model.theta, model.centres, model.log_sigma]
+    loss = model.rollout_unmarked(x0, u, p)[..., :12].square().sum()
+    grads = torch.autograd.grad(loss, learned)
+    x, xs = model.initial_state(x0, u[:, 0], p), []
+    for k in range(12):
+        x = model.transition(x, u[:, k], p)
+        xs.append(x[:, :12])
+    again = torch.stack(xs, 1).square().sum() + model.initial_state(x0, u[:, 0], p)[:, :12].square().sum()
+    torch.testing.assert_close(loss, again, rtol=1e-13, atol=0)
+    for a, b in zip(grads, torch.autograd.grad(again, learned)):
+        assert bool(a.abs().max() > 0)
+        torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-9 * float(b.abs().max()))
+
+
 def test_the_actuators_follow_their_saturated_lags():
     """The actuator columns are the exact lag of the saturated command (ActuatorLags.track)."""
     model = _trained()
