@@ -15,6 +15,10 @@ same x(0) and the same commands (held over each Δτ): ``neurofuzzy.dynamics.sim
 kernel, RK4 at the run's simulation step, threads chosen by the work), and the same with ``threads=1``. Ratios are
 predictor ÷ simulator (default call) in the same run; < 1 means the predictor is cheaper.
 
+Where the run wrote a compiled predictor (``summary.json`` ``predictor.compiled``: a selected physics-structured
+model without rules), it is timed the same way, loaded by its own standalone loader (``predictor_compiled_loader.py``)
+on one thread and on the loader's default threads.
+
 Also timed for the selected predictor (the shipped ``predictor.ts``): its ``alpha_tube`` of one α level (the
 α-cut's corners and centre, 2^n_p + 1 rollouts) for one maneuver against simulating those vehicles, and
 ``neurofuzzy predict`` of one 60 s maneuver with ``--alpha 0,1`` (the whole command, process start included).
@@ -77,6 +81,19 @@ for name, path in spec["predictors"].items():
         x0, u = inputs["x0"][:1].to(dtype), inputs["u"][:1].to(dtype)
         alphas = torch.tensor([0.0], dtype=dtype)
         row["alpha_tube"] = median_time(lambda: m.alpha_tube(x0, u, alphas), 1)
+    out[name] = row
+    print(name, {k: round(v * 1e3, 2) for k, v in row.items()}, "ms", flush=True)
+for name, (lib, loader) in spec["compiled"].items():  # the compiled predictor, by its own standalone loader
+    import importlib.util
+    mod_spec = importlib.util.spec_from_file_location("compiled_loader", loader)
+    mod = importlib.util.module_from_spec(mod_spec)
+    mod_spec.loader.exec_module(mod)
+    row = {}
+    for threads in (1, None):
+        c = mod.load_compiled_predictor(lib, threads=threads)
+        for b in spec["sizes"]:
+            x0, u, p = (inputs[k][:b].double() for k in ("x0", "u", "p"))
+            row[f"{b}" if threads == 1 else f"{b}_default_threads"] = median_time(lambda: c.rollout(x0, u, p), 2)
     out[name] = row
     print(name, {k: round(v * 1e3, 2) for k, v in row.items()}, "ms", flush=True)
 json.dump(out, open(spec["result"], "w"))
@@ -164,6 +181,7 @@ def main(argv=None) -> int:
     ap.add_argument("--load", action="store_true", help="keep one core busy with another process")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here")
     a = ap.parse_args(argv)
+    a.run = a.run.resolve()  # the timing process runs in a temporary folder
     repeats = 1 if a.quick else a.repeats
     torch.set_num_threads(1)
     x0, u, dt, maneuver = _maneuver(a.run, 100 if a.quick else 600)
@@ -175,8 +193,13 @@ def main(argv=None) -> int:
         xs = x0.unsqueeze(0).expand(max(SIZES), 12).contiguous()
         torch.save({"x0": xs, "u": u.unsqueeze(0).expand(max(SIZES), *u.shape).contiguous(), "p": p},
                    tmp / "inputs.pt")
+        summary = json.loads((a.run / "summary.json").read_text())
+        files = summary.get("predictor") or {}
+        compiled = {} if not files.get("compiled") else {
+            f"{selected}, compiled ({files['compiled']}, one thread)": (str(a.run / files["compiled"]),
+                                                                       str(a.run / files["compiled_loader"]))}
         spec = {"inputs": str(tmp / "inputs.pt"), "predictors": paths, "sizes": list(SIZES), "repeats": repeats,
-                "tube": selected, "result": str(tmp / "result.json")}
+                "tube": selected, "result": str(tmp / "result.json"), "compiled": compiled}
         (tmp / "spec.json").write_text(json.dumps(spec))
         sim = {}
         for b in SIZES:
@@ -207,6 +230,11 @@ def main(argv=None) -> int:
     for r in rows:
         print(f"| {r['candidate']}{' (selected)' if r['candidate'] == selected else ''} | "
               + " | ".join(f"{r[f'ms_b{b}']:.1f} ({r[f'ratio_b{b}']:.3g}×)" for b in SIZES) + " |")
+        extra = pred[r["candidate"]]
+        if f"{SIZES[0]}_default_threads" in extra:
+            print("| the same, the loader's default threads | " + " | ".join(
+                f"{extra[f'{b}_default_threads'] * 1e3:.1f} ({extra[f'{b}_default_threads'] / sim[b]['default']:.3g}×)"
+                for b in SIZES) + " |")
     tube = pred[selected].get("alpha_tube")
     print(f"\nα-tube of one level ({corners.shape[0]} rollouts of the selected predictor): {tube * 1e3:.1f} ms; "
           f"simulating those {corners.shape[0]} vehicles: {tube_sim * 1e3:.1f} ms ({tube / tube_sim:.3g}×)")

@@ -151,7 +151,8 @@ class TMSConfig:
     """The candidates of the target model space (Takagi–Sugeno models and the physics-structured fuzzy model) and
     how they are identified."""
 
-    takagi_sugeno: tuple[str, ...] = field(default=("linear:1", "physical:1", "physical:2", "physical:4"), metadata={
+    takagi_sugeno: tuple[str, ...] = field(default=("linear:1", "physical:1", "physical:2", "physical:4",
+                                                    "physical:8"), metadata={
         "doc": "the Takagi–Sugeno candidates (eq. 2 read literally: the rules' local affine consequents are the "
                "model), each \"features:rules\": features linear (A ξ + B ā + G p + d) or physical (the products the "
                "vehicle's forces are made of, and the fuzzy parameters' carriers), rules C >= 1", "unit": ""})
@@ -206,7 +207,7 @@ class TMSConfig:
                "secants' force residual on the training data (its fit's message says how much they remove); "
                "below it the rules do no measurable work and are dropped (g = 0: the secant physics alone, "
                "cheaper to evaluate); 0 keeps them always", "unit": ""})
-    refine_epochs: int = field(default=40, metadata={
+    refine_epochs: int = field(default=20, metadata={
         "doc": "epochs of the Takagi–Sugeno candidates' refinement on rollout windows under eq. 7's tube penalty, "
                "after their one-step least squares (0: none)", "unit": ""})
     proximity_points: int = field(default=2, metadata={
@@ -219,6 +220,10 @@ class TMSConfig:
                "(identification is in float64): float64 (the default: a 600-step float32 rollout carries ~1e-3 "
                "relative rounding in its deviations, which another CPU's kernels change, at about the same cost "
                "here) or float32", "unit": ""})
+    workers: int = field(default=0, metadata={
+        "doc": "processes that fit the candidates, then the baselines, side by side (each on one torch thread; "
+               "0: the usable cores, at most 2; 1: one after the other in this process). Every candidate's fit is "
+               "seeded and single-threaded, so the results do not depend on it", "unit": ""})
     threads: int = field(default=1, metadata={
         "doc": "torch threads for the model-space stages (tms, eq. 8, export, report; 0: leave torch's own "
                "setting); the simulation and the information sets choose theirs by the work", "unit": ""})
@@ -260,6 +265,7 @@ class TMSConfig:
         integer(self.proximity_refine, "tms.proximity_refine", low=0)
         real(self.polish_lam, "tms.polish_lam", low=0.0)
         integer(self.threads, "tms.threads", low=0)
+        integer(self.workers, "tms.workers", low=0)
         integer(self.seed, "tms.seed")
 
     def to_dict(self) -> dict:

@@ -27,6 +27,7 @@ from typing import Any
 from neurofuzzy.dynamics import CONTROL_NAMES, STATE_NAMES
 from neurofuzzy.tms.actuators import MODEL_STATE_NAMES
 from neurofuzzy.pipeline.context import RunContext
+from neurofuzzy.pipeline.files import RUN_FILES
 from neurofuzzy.pipeline.simulate import Datasets
 from neurofuzzy.tms.model_space import ModelSpaceResult
 
@@ -140,15 +141,35 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ExportedPre
                      "envelope": predictor.metadata()["envelope"]}, kind=SELECTED_KIND,
                     fingerprint=ctx.config.fingerprint())
     ctx.say(f"  wrote predictor.ts and predictor.pt2 (one step of {ctx.config.tms.dt:g} s) for {result.name}")
-    return ExportedPredictor(predictor=predictor, files=("predictor.ts", "predictor.pt2", "selected.pt"))
+    files = ("predictor.ts", "predictor.pt2", "selected.pt") + _compiled(ctx, model)
+    return ExportedPredictor(predictor=predictor, files=files)
+
+
+def _compiled(ctx: RunContext, model: Any) -> tuple[str, ...]:
+    """The compiled predictor of a physics-structured model without rules (its TorchScript costs several times the
+    simulator it stands in for; :mod:`neurofuzzy.export.compiled`): the files written, none for another model or
+    without a C compiler (said in one line)."""
+    if type(model).__name__ != "PhysicsFuzzyModel" or model.rules_active:
+        return ()
+    from neurofuzzy.export.compiled import compile_physics_predictor
+
+    path = compile_physics_predictor(model, ctx.path("compiled"), verbose=False)
+    if path is None:
+        ctx.say("  no C compiler: no compiled predictor (predictor.ts is the predictor)")
+        return ()
+    ctx.say(f"  wrote {RUN_FILES['compiled']} (the same model compiled: load it with "
+            f"{RUN_FILES['compiled_loader']}, no neurofuzzy needed) and its source {RUN_FILES['compiled_source']}")
+    return tuple(RUN_FILES[k] for k in ("compiled", "compiled_source", "compiled_loader"))
 
 
 def load(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ExportedPredictor | None:
     """A resumed run: the files are written; the report needs only the eager predictor."""
     if space.selected is None:
         return None
+    compiled = tuple(RUN_FILES[k] for k in ("compiled", "compiled_source", "compiled_loader")
+                     if ctx.path(k).is_file())
     return ExportedPredictor(predictor=make_predictor(ctx, data, space),
-                             files=("predictor.ts", "predictor.pt2", "selected.pt"))
+                             files=("predictor.ts", "predictor.pt2", "selected.pt") + compiled)
 
 
 def predictor_from_selected(ckpt: dict) -> Any:

@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 
 from neurofuzzy.dynamics import STATE_NAMES
-from neurofuzzy.tms.selection import REPORTING, SPLITS
+from neurofuzzy.tms.selection import REPORTING, SELECTING, SPLITS
 
 __all__ = ["complexity_figure", "proximity_figure", "trajectories_figure", "open_loop_maneuver", "UNITS"]
 
@@ -42,7 +42,8 @@ def complexity_figure(summary: dict, path: Path) -> Path:
         role = "reports" if s == REPORTING else "selects"
         ax.plot(cost, eps, marks[s], label=f"candidates on {s} ({role})")
     eps_all = [[_finite(r["scores"].get(s, {}).get("epsilon")) for s in SPLITS] for r in cands]
-    worst = [max((e for e in row if math.isfinite(e)), default=float("nan")) for row in eps_all]
+    eps_sel = [[_finite(r["scores"].get(s, {}).get("epsilon")) for s in SELECTING] for r in cands]
+    worst = [max((e for e in row if math.isfinite(e)), default=float("nan")) for row in eps_sel]  # what selects
     lost = [c for c, row in zip(cost, eps_all) if not all(math.isfinite(e) for e in row)]
     if lost:  # a rollout that diverged: its ε-level is inf (null in summary.json), drawn at the top edge
         ax.plot(lost, [0.97] * len(lost), "k^", ms=8, ls="none", transform=ax.get_xaxis_transform(),

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["RUN_FILES", "say", "read_json", "write_json"]
+__all__ = ["RUN_FILES", "OPTIONAL_RUN_FILES", "say", "read_json", "write_json"]
 
 #: every file and folder a finished run leaves (the stages that write them in brackets)
 RUN_FILES = {
@@ -17,10 +17,16 @@ RUN_FILES = {
     "proximity": "proximity.json",  # [proximity] eq. 8 for the selected model
     "infosets": "information_sets.json",  # [infosets] its information sets against the inclusion's
     "torchscript": "predictor.ts", "export": "predictor.pt2", "selected": "selected.pt",  # [export]
+    # [export] the compiled predictor of a selected physics-structured model without rules (where a C compiler is)
+    "compiled": "predictor_compiled.so", "compiled_source": "predictor_compiled.c",
+    "compiled_loader": "predictor_compiled_loader.py",
     "summary": "summary.json", "report": "report.md", "table": "tms_table.md",  # [report]
     "fig_complexity": "tms_complexity.png", "fig_trajectories": "fuzzy_trajectories.png",
     "fig_proximity": "proximity.png",
 }
+
+#: the RUN_FILES a finished run leaves only for some models (the compiled predictor)
+OPTIONAL_RUN_FILES = ("compiled", "compiled_source", "compiled_loader")
 
 
 def say(echo: Callable[[str], None] | None, msg: str) -> None:

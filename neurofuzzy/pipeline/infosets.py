@@ -25,7 +25,9 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> InfosetAgre
         d, dtype = split.data, model.z_mean.dtype
         pred = space.test_predictions.get(space.selected.name)  # from the scoring; a resumed run flies again
         if pred is None:
-            pred = fly(model, split, dtype=dtype)[..., :12]
+            from neurofuzzy.export.compiled import fast_model
+
+            pred = fly(fast_model(model), split, dtype=dtype)[..., :12]
         every = max(1, int(round(1.0 / cfg.tms.dt)))
         result = infoset_agreement(split, pred.to(d.states.dtype), every_steps=every,
                                    epsilon_star=cfg.tms.epsilon_star)

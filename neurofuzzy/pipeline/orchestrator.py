@@ -65,7 +65,8 @@ STAGES = (
     Stage("tms", tms, ("simulate",), everywhere=True, files=("checkpoints",)),
     Stage("proximity", proximity, ("simulate", "tms"), files=("proximity",)),
     Stage("infosets", infosets, ("simulate", "tms"), files=("infosets",)),
-    Stage("export", export, ("simulate", "tms"), files=("torchscript", "export", "selected")),
+    Stage("export", export, ("simulate", "tms"),
+          files=("torchscript", "export", "selected", "compiled", "compiled_source", "compiled_loader")),
     Stage("report", report, ("simulate", "tms", "proximity", "infosets", "export"),
           files=("summary", "report", "table", "fig_complexity", "fig_proximity", "fig_trajectories")),
 )

@@ -69,6 +69,7 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
     from neurofuzzy.data.simulate import build_fuzzy, build_vehicle
     from neurofuzzy.dynamics.library import ManeuverBatch
     from neurofuzzy.tms.data import TrajectoryData
+    from neurofuzzy.export.compiled import fast_model
     from neurofuzzy.tms.flight import fly_data
 
     cfg, sel, model = ctx.config, space.selected, space.selected_model
@@ -82,6 +83,7 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
     fuzzy = build_fuzzy(cfg.simulation, vehicle)
     eps_add = test_split.eps_add[m]
     dtype = model.z_mean.dtype
+    flown = fast_model(model)  # a physics model without rules: its compiled twin (the same function)
     calls = []
 
     @torch.no_grad()
@@ -94,7 +96,7 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
         true, cmd = true[0], cmd[0]  # one maneuver: (vector, time + 1, 12), (vector, time, 3) commands
         data = TrajectoryData(t=t, states=true, controls=cmd, params=P.to(torch.float64))
         # from the commands; a closed-loop maneuver with its law around the model
-        pred = fly_data(model, data, ms.maneuvers, P.shape[0], dtype=dtype)[..., :12].to(torch.float64)
+        pred = fly_data(flown, data, ms.maneuvers, P.shape[0], dtype=dtype)[..., :12].to(torch.float64)
         r = ((pred - true.to(torch.float64)).square() / eps_add).sum(-1).amax(1)
         r = torch.where(ms.ok[0], r, torch.full_like(r, math.inf))  # a vehicle that failed: no proximity
         calls.append((P.clone(), r.clone()))

@@ -218,9 +218,18 @@ def build_summary(ctx: RunContext, data: Datasets, space: ModelSpaceResult, prox
         "splits": {name: _split_info(name, data[name], data.splits[name]) for name in SPLITS},
         "envelope": cfg.envelope.to_dict(), "tube": cfg.tube.to_dict(), "dt": float(cfg.tms.dt),
         "state_names": list(STATE_NAMES), "param_names": list(data.train.fuzzy["names"]),
-        "predictor": None if exported is None else {"torchscript": RUN_FILES["torchscript"],
-                                                    "export": RUN_FILES["export"]},
+        "predictor": None if exported is None else _predictor_files(exported),
     })
+
+
+def _predictor_files(exported: ExportedPredictor) -> dict:
+    """The predictor's files and which one to load for speed: the compiled predictor where the run wrote one (a
+    physics-structured model without rules), else the TorchScript module."""
+    compiled = RUN_FILES["compiled"] in exported.files
+    return {"torchscript": RUN_FILES["torchscript"], "export": RUN_FILES["export"],
+            "compiled": RUN_FILES["compiled"] if compiled else None,
+            "compiled_loader": RUN_FILES["compiled_loader"] if compiled else None,
+            "fastest": RUN_FILES["compiled"] if compiled else RUN_FILES["torchscript"]}
 
 
 def candidates_of(summary: dict) -> list[CandidateResult]:

@@ -117,7 +117,7 @@ def _mlp_schedule(data: Any, epochs: int, n_widths: int) -> MLPTraining:
                        horizon_end=min(d.horizon_end, steps), patience=1)
 
 
-def _mlp(data: Any, splits: Any, tms: Any, base: dict, dtype: torch.dtype, n_parameters: int,
+def _mlp(data: Any, splits: Any, tms: Any, base: dict, dtype: torch.dtype, n_parameters: int | None,
          widths: tuple[int, ...], schedule: MLPTraining | None) -> tuple[Any, str]:
     weights = _tube_weights(data, splits["train"])
     if schedule is None:
@@ -135,21 +135,22 @@ def _mlp(data: Any, splits: Any, tms: Any, base: dict, dtype: torch.dtype, n_par
     among = (f"widths {list(widths)} after a quarter of the warm start, then the checkpoints of the best"
              if len(widths) > 1 else f"the checkpoints of width {widths[0]}, the one width tried")
     return model, (f"MLP: known kinematics (a tanh network of the body-velocity increments, regressors "
-                   f"'{c.features}'), width {c.hidden} ({model.num_parameters()} parameters; the selected "
-                   f"candidate has {n_parameters}), {stage['warm']} of {schedule.warm_steps} one-step warm-start "
+                   f"'{c.features}'), width {c.hidden} ({model.num_parameters()} parameters"
+                   f"{'' if n_parameters is None else f'; the selected candidate has {n_parameters}'}), "
+                   f"{stage['warm']} of {schedule.warm_steps} one-step warm-start "
                    f"steps then {stage.get('rollout', 0)} of {schedule.epochs} rollout epochs (windows of "
                    f"{schedule.horizon_start} to {schedule.horizon_end} steps, loss in {units}{ran}); chosen on "
                    f"validation ({_KEY_WORDS}) among {len(trials)} ({among}): validation median "
                    f"{chosen.median:.3g}, ε-level {chosen.epsilon:.3g}")
 
 
-def fit_baseline(name: str, data: Any, splits: Any, *, n_parameters: int, tms: Any, base: dict,
+def fit_baseline(name: str, data: Any, splits: Any, *, n_parameters: int | None = None, tms: Any, base: dict,
                  mlp_widths: tuple[int, ...] = (128,), mlp_schedule: MLPTraining | None = None):
     """Fit baseline ``name`` ("arx" or "mlp") on ``data`` (the ok training trajectories, float64; controls the
     commands), its structure chosen on ``splits["validation"]``, and score it on every split: -> (CandidateResult,
     model in ``tms.dtype``). ``base``: the candidates' model-config keywords (vehicle, names, ...); ``tms`` the
-    run's [tms] section (seed, mlp_epochs: the MLP's rollout-epoch budget, dtype); ``n_parameters`` the selected
-    candidate's size (reported beside the MLP's, no longer its size); ``mlp_widths`` the MLP's width grid (default
+    run's [tms] section (seed, mlp_epochs: the MLP's rollout-epoch budget, dtype); ``n_parameters`` a candidate's size
+    to report beside the MLP's (None: not reported; it is not the MLP's size); ``mlp_widths`` the MLP's width grid (default
     128 alone: it beat 64 on validation by a factor of 3 in the median in the built-in run) and ``mlp_schedule`` its
     training (default: :class:`MLPTraining` sized to the data, at most ``tms.mlp_epochs`` rollout epochs)."""
     if name not in ("arx", "mlp"):
@@ -168,7 +169,8 @@ def _fit_and_score(name, data, splits, n_parameters, tms, base, mlp_widths, mlp_
     if name == "arx":
         model, message = _arx(data, splits, tms, base, dtype)
     else:
-        model, message = _mlp(data, splits, tms, base, dtype, int(n_parameters), tuple(mlp_widths), mlp_schedule)
+        model, message = _mlp(data, splits, tms, base, dtype, None if n_parameters is None else int(n_parameters),
+                              tuple(mlp_widths), mlp_schedule)
     model = model.to(dtype).eval()
     fit_s = time.perf_counter() - t0
     t0 = time.perf_counter()

@@ -38,6 +38,7 @@ from typing import Any, Callable
 
 import torch
 
+from neurofuzzy.export.compiled import fast_model
 from neurofuzzy.tms.cost import model_cost
 from neurofuzzy.tms.model_classes import model_from_payload
 from neurofuzzy.tms.physics_fit import fit_physics_model
@@ -171,7 +172,10 @@ class _Job:
             model = model.to(dtype)  # as its checkpoint reloads it (from_payload builds the physics in ``dtype``)
             fit_s = time.perf_counter() - t0
             t0 = time.perf_counter()
-            scores = {"train": score_model(model, splits["train"], dtype=dtype)}
+            flown = fast_model(model)  # its compiled twin when it has no rules (the same function, far cheaper)
+            if flown is not model:
+                message += "; flown by its compiled predictor (the same model to 1e-9; predictor_compiled.so)"
+            scores = {"train": score_model(flown, splits["train"], dtype=dtype)}
             if not model.rules_active:
                 message += "; no eq. 7 polish (no learned values)"
             elif scores["train"].epsilon > eps_star and tms.polish_epochs:  # eq. 7 binds: train under its penalty
@@ -185,7 +189,7 @@ class _Job:
             else:
                 message += ("; eq. 7 penalty inactive (every training state lies in the ε* tube around its "
                             "prediction): no polish")
-            scores.update({s: score_model(model, splits[s], dtype=dtype, keep=kept if s == "test" else None)
+            scores.update({s: score_model(flown, splits[s], dtype=dtype, keep=kept if s == "test" else None)
                            for s in SPLITS if s != "train"})
             return self._result(f"physics C={c}", c, model, scores, fit_s, t0, message, checkpoint), model
         return self.keep(checkpoint, build, curve=curve)
@@ -223,8 +227,11 @@ class _Job:
             return self._result(name, c, model, scores, fit_s, t0, message, checkpoint), model
         return self.keep(checkpoint, build, curve=curve)
 
-    def baseline(self, item: tuple[str, int]):
-        name, n_parameters = item
+    def entry(self, item: tuple) -> tuple:
+        """One entry of the pool: ("candidate", spec) or ("baseline", name)."""
+        return self.candidate(item[1]) if item[0] == "candidate" else self.baseline(item[1])
+
+    def baseline(self, name: str):
         splits, tms = self.splits, self.cfg.tms
         dtype = getattr(torch, tms.dtype)
         if name == "nominal":
@@ -248,11 +255,56 @@ class _Job:
         from neurofuzzy.tms.baselines import fit_baseline
 
         def build(kept):
-            result, model = fit_baseline(name, self.fit_data, splits, n_parameters=n_parameters, tms=tms,
-                                         base=self.base)
+            result, model = fit_baseline(name, self.fit_data, splits, tms=tms, base=self.base)
             return replace(result, model_class=type(model).__name__, checkpoint=f"baseline_{name}",
                            cost=model_cost(model, self.base["lower"], self.base["upper"])), model
         return self.keep(f"baseline_{name}", build)
+
+
+def _expected_cost(item: tuple) -> float:
+    """A rough order of the entries' fit times (measured on the default run, seconds), to start the longest first."""
+    kind, x = item
+    if kind == "baseline":
+        return {"mlp": 40.0, "arx": 11.0, "secant": 5.0}.get(x, 0.5)
+    return 8.0 if x[0] == "physics" else 14.0 + x[2]
+
+
+def _workers(tms: Any, executor: Any, n_items: int) -> int:
+    """Worker processes for the candidates: ``tms.workers``, or for 0 (auto) the usable cores (at most 2: each
+    candidate is one thread of small tensor operations); 1 without a fork start method or under torchrun (whose
+    ranks spread the candidates already)."""
+    import multiprocessing
+    import os
+
+    if executor.world_size > 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    want = int(tms.workers) if tms.workers else min(2, cores)
+    return max(1, min(want, n_items))
+
+
+_POOL_JOB: tuple | None = None  # (job, method) of the running pool: its forked workers read it
+
+
+def _pool_call(item: Any) -> Any:
+    job, method = _POOL_JOB
+    return getattr(job, method)(item)
+
+
+def _pool_map(job: "_Job", method: str, items: list, workers: int) -> list:
+    """``[getattr(job, method)(x) for x in items]`` in ``workers`` forked processes (each on one torch thread),
+    in order; ``job.ship`` is set, so each result carries its model's payload (rebuilt by the caller). Every item's
+    work is seeded and single-threaded, so the results are those of one process."""
+    import multiprocessing
+
+    global _POOL_JOB
+    _POOL_JOB = (job, method)
+    try:
+        with multiprocessing.get_context("fork").Pool(workers, initializer=torch.set_num_threads,
+                                                       initargs=(1,)) as pool:
+            return pool.map(_pool_call, items, chunksize=1)
+    finally:
+        _POOL_JOB = None
 
 
 def _held_out_rows(split: Any, per_maneuver: int = 3) -> Callable[[Any], float]:
@@ -411,23 +463,34 @@ def run_model_space(cfg: Any, train_set: Any, splits: Splits, checkpoint_dir: Pa
     from neurofuzzy.pipeline.config import ts_specs
 
     specs = [("takagi_sugeno", f, c) for f, c in ts_specs(tms)] + [("physics", c) for c in tms.rules]
-    entries = list(executor.map(job.candidate, specs, "the TMS candidates"))
-    order = complexity_order([e[0] for e in entries])  # every entry is a candidate here: simplest first
-    entries = [entries[i] for i in order]
+    names = ["nominal", *tms.baselines]
+    items = [("candidate", spec) for spec in specs] + [("baseline", n) for n in names]
+    workers = _workers(tms, executor, len(items))
+    pooled = workers > 1
+    if pooled:  # this machine's cores: candidates and baselines side by side in forked worker processes
+        job = replace(job, ship=True)
+        first = sorted(range(len(items)), key=lambda i: _expected_cost(items[i]), reverse=True)  # longest first
+        done = _pool_map(job, "entry", [items[i] for i in first], workers)
+        out = [None] * len(items)
+        for i, e in zip(first, done):
+            out[i] = e
+    else:
+        out = list(executor.map(job.candidate, specs, "the TMS candidates"))
+        out += executor.map(job.baseline, names, "the baselines")
+    cands, bases = out[:len(specs)], out[len(specs):]
+    order = complexity_order([e[0] for e in cands])  # simplest first
+    entries = [cands[i] for i in order] + list(bases)
     results = [e[0] for e in entries]
     selected = select(results)
-    ref = results[selected] if selected is not None else results[0]
-    names = ["nominal", *tms.baselines]
-    entries += executor.map(job.baseline, [(n, ref.parameters) for n in names], "the baselines")
     models, predictions = {}, {}
     for result, model, pred, _ in entries:
         if model is not None:
-            if job.ship:  # a payload from whichever rank built it
+            if job.ship:  # a payload from whichever rank or worker built it
                 model = model_from_payload(model)
             models[result.name] = model
         if pred is not None:
             predictions[result.name] = pred
-        if job.ship:
+        if job.ship and not pooled:  # (a worker process said its line when it finished)
             _say(echo, _line(result, eps_star))
     results = tuple(e[0] for e in entries)
     if log_dir is not None and executor.is_main and not all(e[3] for e in entries):  # (resumed: logged already)

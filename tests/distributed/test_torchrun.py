@@ -101,13 +101,19 @@ def single(*args) -> subprocess.CompletedProcess:
     return proc
 
 
-TIMES = ("fit_s", "eval_s")  # wall times: the only thing allowed to differ
+TIMES = ("fit_s", "eval_s")  # wall times (and the cost's measured μs, below): the only things allowed to differ
+
+
+def _counted(cost: dict) -> dict:
+    """A result's cost without its measured times (μs per vehicle-step vary from run to run; flops do not)."""
+    return {k: v for k, v in cost.items() if not k.startswith("us_")}
 
 
 def _results(out: Path) -> dict:
     """Everything a run claims, wall times left out."""
     summary = json.loads((out / "summary.json").read_text())
-    cands = [{k: v for k, v in c.items() if k not in TIMES} for c in summary.pop("candidates")]
+    cands = [{k: _counted(v) if k == "cost" else v for k, v in c.items() if k not in TIMES}
+             for c in summary.pop("candidates")]
     for split in summary["splits"].values():
         split.pop("simulate_wall_s", None)
     meta = torch.jit.load(str(out / "predictor.ts")).metadata_json

@@ -29,6 +29,11 @@ TINY = ROOT / "tests" / "pipeline" / "tiny_control.toml"
 TIMES = ("fit_s", "eval_s")
 
 
+def _counted(cost: dict) -> dict:
+    """A result's cost without its measured times (μs per vehicle-step vary from run to run; flops do not)."""
+    return {k: v for k, v in cost.items() if not k.startswith("us_")}
+
+
 @pytest.fixture(scope="module")
 def reference(tiny_run):
     torch.set_num_threads(1)
@@ -37,7 +42,8 @@ def reference(tiny_run):
 
 def claims(out: Path) -> dict:
     s = json.loads((out / "summary.json").read_text())
-    s["candidates"] = [{k: v for k, v in c.items() if k not in TIMES} for c in s["candidates"]]
+    s["candidates"] = [{k: _counted(v) if k == "cost" else v for k, v in c.items() if k not in TIMES}
+                       for c in s["candidates"]]
     return s
 
 

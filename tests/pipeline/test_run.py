@@ -21,6 +21,7 @@ import torch
 from neurofuzzy.cli import main as cli_main
 from neurofuzzy.data.maneuver_set import load_maneuver_set
 from neurofuzzy.pipeline import RUN_FILES, RunConfig, run_pipeline
+from neurofuzzy.pipeline.files import OPTIONAL_RUN_FILES
 from neurofuzzy.pipeline.report import candidates_of
 from neurofuzzy.pipeline.simulate import make_split, make_splits
 from neurofuzzy.tms.flight import fly
@@ -83,11 +84,14 @@ def test_every_output_file_exists(tiny):
     _, out, result, summary = tiny
     assert result.selected is not None and summary["selected"] == result.selected.name  # the config is tuned so
     for key, name in RUN_FILES.items():
-        assert (out / name).exists(), key
+        # the compiled predictor is written for a selected physics-structured model without rules only (this one
+        # keeps its rules: tms.rules_min_gain = 0)
+        assert (out / name).exists() != (key in OPTIONAL_RUN_FILES), key
     assert {p.name for p in (out / RUN_FILES["checkpoints"]).glob("candidate_*.pt")} == {
         "candidate_ts_physical_C1.pt", "candidate_physics_C1.pt", "candidate_physics_C2.pt"}
     assert any((out / RUN_FILES["tensorboard"]).iterdir())
-    assert summary["predictor"] == {"torchscript": "predictor.ts", "export": "predictor.pt2"}
+    assert summary["predictor"] == {"torchscript": "predictor.ts", "export": "predictor.pt2", "compiled": None,
+                                    "compiled_loader": None, "fastest": "predictor.ts"}
 
 
 def test_summary_candidates_read_back_and_match_the_table(tiny):
