@@ -54,10 +54,11 @@ def test_every_cell_ran_and_wrote_into_its_own_folder(executed):
 def test_what_it_prints_agrees_with_the_run_files(executed):
     work, _, text = executed
     summary = json.loads((work / "out" / "tutorial" / "run" / "summary.json").read_text())
-    name, eps = re.search(r"^selected: (\S+) test ε-level (\S+)$", text, re.M).groups()
+    name, eps = re.search(r"^selected: (.+?) test ε-level (\S+)$", text, re.M).groups()
     # the notebook prints the ε-level with 3 significant digits
     assert name == summary["selected"] and float(eps) == pytest.approx(summary["final"]["epsilon_level"], rel=1e-2)
-    statuses = dict(re.findall(r"^(C=\d+|nominal ODE|secant physics|ARX)\s+(\w+)\s+train", text, re.M))
+    statuses = dict(re.findall(r"^(TS \w+ C=\d+|physics C=\d+|nominal ODE|secant physics|ARX)\s+(\w+)\s+",
+                               text, re.M))
     assert statuses == {c["name"]: c["status"] for c in summary["candidates"]}
     assert "every state inside its ellipsoid: True" in text
     steps = round(20.0 / summary["dt"])

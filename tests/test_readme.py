@@ -36,7 +36,38 @@ def in_tmp(tmp_path):
 
 
 def test_readme_has_the_snippets_this_file_runs():
-    assert len(_python_blocks()) == 4
+    assert len(_python_blocks()) == 5
+
+
+def test_compiled_predictor_snippet(in_tmp):
+    """The README's compiled-predictor recipe on a compiled physics model without rules in out/run (what `neurofuzzy
+    run` writes when it selects one), with the previous snippet's x0, u, p and x: it rolls out and steps, equal to the
+    torch model."""
+    import dataclasses
+
+    import torch
+
+    from neurofuzzy.dynamics import remus100
+    from neurofuzzy.export.compiled import compile_physics_predictor
+    from neurofuzzy.tms.physics_model import PhysicsFuzzyModel, model_config
+
+    cfg = model_config(vehicle=remus100().to_dict(), names=("C_d", "CL_delta_r"), lower=(0.357, 0.45),
+                       nominal=(0.42, 0.5), upper=(0.483, 0.55), n_rules=1, dt=0.1)
+    model = PhysicsFuzzyModel(dataclasses.replace(cfg, rules_active=False))
+    if compile_physics_predictor(model, in_tmp / "out" / "run" / "predictor_compiled.so", verbose=False) is None:
+        pytest.skip("no working C compiler")
+    B, T = 4, 30
+    x0 = torch.zeros(B, 12, dtype=torch.float64)
+    x0[:, 2], x0[:, 6] = 10.0, 1.3
+    u = torch.zeros(B, T, 3, dtype=torch.float64)
+    u[..., 2], u[:, 5:, 0] = 1000.0, 0.15
+    p = torch.tensor([[0.42, 0.5]], dtype=torch.float64).expand(B, 2).contiguous()
+    x = model.initial_state(x0, u[:, 0], p)
+    scope = {"x0": x0, "u": u, "p": p, "x": x}
+    exec(compile(_block("predictor_compiled_loader"), "README compiled predictor", "exec"), scope)
+    with torch.no_grad():
+        assert torch.allclose(scope["traj"], model.rollout(x0, u, p), rtol=1e-10, atol=1e-10)
+        assert torch.allclose(scope["x1"], model.step(x, u[:, 0], p), rtol=1e-10, atol=1e-10)
 
 
 def test_quick_start_snippet(capsys):

@@ -20,6 +20,10 @@ psi, u, v, w, p, q, r: a vehicle at rest, u = 0, is most likely outside the trai
 first command, saturated (a vehicle trimmed on it). p is the nominal vector p0 except for the parameters given by
 --p; a p outside the fuzzy support (where the model was identified) is computed and warned about on stderr.
 
+Where the predictor's folder also holds ``predictor_compiled.so`` (a run whose selected model is the
+physics-structured one without rules), the rollouts run on it: the same model compiled (checked here against
+predictor.ts on a short rollout), a small fraction of the time.
+
 PRED.csv: ``time``, then every state of the rollout at p, the actuator states included; with --alpha,
 ``<state>_lo_a<α>`` and ``<state>_hi_a<α>`` for each level (the α-level tube of the fuzzy parameter vector: it does
 not depend on --p); then ``in_envelope`` (1/0) when the predictor carries its training envelope: row k checks x_k
@@ -62,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     out = _out_path(args.out)
-    m = _load_predictor(args.predictor)
+    m = _with_compiled(_load_predictor(args.predictor), args.predictor)
     x0, p = _start(m, args.x0, args.p)
     alphas = _alphas(args.alpha)
     t, held = _read_controls(args.controls, list(m.control_names))
@@ -78,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
         names, columns = _prediction(m, x0, u, p, alphas, saturated)
     _write_table(out, names, columns)
     tube = f", α-tube at {', '.join(f'{a:g}' for a in alphas)}" if alphas else ""
+    if isinstance(m, _CompiledRollouts):
+        tube += ", rollouts on predictor_compiled.so"
     print(f"wrote {out}: {steps} steps of Δτ = {dt:g} s to t = {float(columns[0][-1]):g} s, "
           f"{len(m.state_names)} states{tube}")
     return 0
@@ -140,6 +146,62 @@ def _out_path(text: str) -> Path:
     if not os.access(parent, os.W_OK):
         raise ValueError(f"--out {out}: folder {parent} is not writable")
     return out
+
+
+class _CompiledRollouts:
+    """The TorchScript predictor ``m`` whose rollouts (the main one and the α-tube's) run on the compiled predictor
+    the run wrote beside it (the same model: checked here on a short rollout); everything else is ``m``'s."""
+
+    def __init__(self, m, fast) -> None:
+        self.m, self.fast = m, fast
+
+    def __getattr__(self, name: str):
+        return getattr(self.m, name)
+
+    def rollout(self, x0, u, p):
+        return self.fast.rollout(x0, u, p).to(x0.dtype)
+
+    def alpha_tube(self, x0, u, alphas):
+        """As ``FuzzyPredictor.alpha_tube``: every point of each α-cut box flown, the envelopes nested."""
+        from neurofuzzy.export.predictor import nest_alpha_envelopes
+
+        pts = self.m.alpha_points(alphas)  # (alpha, points, param)
+        n_a, n_s, n_p = pts.shape
+        b, t = x0.shape[0], u.shape[1]
+        p = pts.reshape(1, n_a * n_s, n_p).expand(b, n_a * n_s, n_p).reshape(b * n_a * n_s, n_p)
+        xb = x0.unsqueeze(1).expand(b, n_a * n_s, x0.shape[1]).reshape(b * n_a * n_s, -1)
+        ub = u.unsqueeze(1).expand(b, n_a * n_s, t, u.shape[2]).reshape(b * n_a * n_s, t, -1)
+        traj = self.rollout(xb, ub, p).reshape(b, n_a, n_s, t + 1, -1)
+        return nest_alpha_envelopes(traj.amin(dim=2), traj.amax(dim=2), alphas)
+
+
+def _with_compiled(m, text: str):
+    """``m`` with its rollouts on ``predictor_compiled.so`` when the run folder (or the predictor's folder) holds
+    one for the same parameters and Δτ that reproduces ``m`` on a short rollout (1e-9 relative); else ``m``."""
+    import torch
+
+    from neurofuzzy.export.compiled import load_compiled_predictor
+    from neurofuzzy.pipeline.files import RUN_FILES
+
+    path = Path(text)
+    lib = (path if path.is_dir() else path.parent) / RUN_FILES["compiled"]
+    if not lib.is_file() or m.fuzzy_nominal.dtype != torch.float64:
+        return m
+    try:
+        fast = load_compiled_predictor(lib)
+    except (OSError, ValueError):
+        return m
+    if list(fast.param_names) != list(m.param_names) or abs(fast.dt - float(m.dt)) > 1e-12:
+        return m
+    x0 = torch.zeros(2, 12, dtype=torch.float64)
+    x0[:, 2], x0[:, 6] = 10.0, 1.3
+    u = torch.tensor([[0.1, -0.05, 1100.0]], dtype=torch.float64).expand(2, 3, 3).contiguous()
+    p = m.fuzzy_nominal.reshape(1, -1).expand(2, -1).contiguous()
+    with torch.no_grad():
+        ref, got = m.rollout(x0, u, p), fast.rollout(x0, u, p)
+    if not bool(((got - ref).abs() <= 1e-9 * (1.0 + ref.abs())).all()):
+        return m
+    return _CompiledRollouts(m, fast)
 
 
 def _load_predictor(text: str):

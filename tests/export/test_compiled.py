@@ -157,3 +157,47 @@ def test_without_a_compiler(tmp_path, monkeypatch):
     assert compile_physics_predictor(model, tmp_path / "p.so") is None
     with pytest.raises(RuntimeError, match="C compiler"):
         compile_physics_predictor(model, tmp_path / "p.so", required=True)
+
+
+def test_predict_runs_its_rollouts_on_the_compiled_predictor_beside_the_ts(tmp_path):
+    """``neurofuzzy predict RUN_DIR`` with predictor_compiled.so beside predictor.ts rolls out (the main rollout
+    and the α-tube) on the compiled predictor and says so; the table equals the one from predictor.ts alone to
+    rounding."""
+    import dataclasses
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from neurofuzzy.dynamics import CONTROL_NAMES
+    from neurofuzzy.export import FuzzyPredictor, save_torchscript
+    from neurofuzzy.tms.actuators import MODEL_STATE_NAMES
+
+    model = _model(DEFAULT)
+    model = PhysicsFuzzyModel(dataclasses.replace(model.config, rules_active=False))
+    pred = FuzzyPredictor(model, fuzzy_lower=DEFAULT["lower"], fuzzy_nominal=DEFAULT["nominal"],
+                          fuzzy_upper=DEFAULT["upper"], state_names=MODEL_STATE_NAMES, control_names=CONTROL_NAMES,
+                          param_names=DEFAULT["names"], dt=0.1, epsilon_level=0.01, epsilon_star=0.25,
+                          rules=1).eval()
+    run, alone = tmp_path / "run", tmp_path / "alone"
+    run.mkdir(), alone.mkdir()
+    save_torchscript(pred, run / "predictor.ts")
+    save_torchscript(pred, alone / "predictor.ts")
+    if compile_physics_predictor(model, run / "predictor_compiled.so", verbose=False) is None:
+        pytest.skip("no working C compiler")
+    lines = ["time,delta_r,delta_s,n"] + [f"{k / 10:g},{0.1 if k > 20 else 0.0},-0.05,1100" for k in range(60)]
+    (tmp_path / "c.csv").write_text("\n".join(lines + ["6,0,0,0"]) + "\n")
+
+    def predict(src, out):
+        done = subprocess.run([sys.executable, "-m", "neurofuzzy", "predict", str(src), str(tmp_path / "c.csv"),
+                               "--x0", "z=10,u=1.3", "--alpha", "0,1", "--out", str(out)],
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout, np.genfromtxt(out, delimiter=",", names=True)
+
+    said, fast = predict(run, tmp_path / "a.csv")
+    plain, slow = predict(alone / "predictor.ts", tmp_path / "b.csv")
+    assert "rollouts on predictor_compiled.so" in said and "compiled" not in plain
+    assert fast.dtype.names == slow.dtype.names
+    for name in fast.dtype.names:
+        assert np.allclose(fast[name], slow[name], rtol=1e-10, atol=1e-9), name
