@@ -163,16 +163,11 @@ class _CompiledRollouts:
 
     def alpha_tube(self, x0, u, alphas):
         """As ``FuzzyPredictor.alpha_tube``: every point of each α-cut box flown, the envelopes nested."""
-        from neurofuzzy.export.predictor import nest_alpha_envelopes
+        from neurofuzzy.export.predictor import alpha_tube_inputs, alpha_tube_of
 
         pts = self.m.alpha_points(alphas)  # (alpha, points, param)
-        n_a, n_s, n_p = pts.shape
-        b, t = x0.shape[0], u.shape[1]
-        p = pts.reshape(1, n_a * n_s, n_p).expand(b, n_a * n_s, n_p).reshape(b * n_a * n_s, n_p)
-        xb = x0.unsqueeze(1).expand(b, n_a * n_s, x0.shape[1]).reshape(b * n_a * n_s, -1)
-        ub = u.unsqueeze(1).expand(b, n_a * n_s, t, u.shape[2]).reshape(b * n_a * n_s, t, -1)
-        traj = self.rollout(xb, ub, p).reshape(b, n_a, n_s, t + 1, -1)
-        return nest_alpha_envelopes(traj.amin(dim=2), traj.amax(dim=2), alphas)
+        xb, ub, p = alpha_tube_inputs(pts, x0, u)
+        return alpha_tube_of(self.rollout(xb, ub, p), x0.shape[0], pts, alphas)
 
 
 def _with_compiled(m, text: str):

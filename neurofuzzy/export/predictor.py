@@ -66,7 +66,8 @@ from neurofuzzy.export.command import PlainModel, actuator_metadata, is_command_
 from neurofuzzy.export.files import FILE_KEYS
 from neurofuzzy.export.inputs import check_batch, check_dtype, check_finite, shape_text
 
-__all__ = ["FuzzyPredictor", "box_points", "alpha_cut_points", "nest_alpha_envelopes", "PREDICTOR_FORMAT_VERSION",
+__all__ = ["FuzzyPredictor", "box_points", "alpha_cut_points", "nest_alpha_envelopes", "alpha_tube_inputs",
+           "alpha_tube_of", "PREDICTOR_FORMAT_VERSION",
            "ENVELOPE_KEYS", "BUILT_IN_KEYS"]
 
 #: 2: the controls are the commands and the state carries the actuators (1: actuator positions in, 12 states)
@@ -117,6 +118,26 @@ def nest_alpha_envelopes(lo: torch.Tensor, hi: torch.Tensor, alphas: torch.Tenso
     lo = torch.cummin(lo.index_select(1, order), dim=1).values.index_select(1, inverse)
     hi = torch.cummax(hi.index_select(1, order), dim=1).values.index_select(1, inverse)
     return lo, hi
+
+
+def alpha_tube_inputs(pts: torch.Tensor, x0: torch.Tensor, u: torch.Tensor
+                      ) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The rollout inputs of an α-tube, every vehicle at every point: pts (alpha, points, param), x0 (batch,
+    state), u (batch, time, control) -> x0, u, p of (batch · alpha · points) rows, batch-major."""
+    n_a, n_s, n_p = pts.shape[0], pts.shape[1], pts.shape[2]
+    b, t = x0.shape[0], u.shape[1]
+    p = pts.reshape(1, n_a * n_s, n_p).expand(b, n_a * n_s, n_p).reshape(b * n_a * n_s, n_p)
+    xb = x0.unsqueeze(1).expand(b, n_a * n_s, x0.shape[1]).reshape(b * n_a * n_s, -1)
+    ub = u.unsqueeze(1).expand(b, n_a * n_s, t, u.shape[2]).reshape(b * n_a * n_s, t, -1)
+    return xb, ub, p
+
+
+def alpha_tube_of(traj: torch.Tensor, batch: int, pts: torch.Tensor, alphas: torch.Tensor
+                  ) -> Tuple[torch.Tensor, torch.Tensor]:
+    """The nested α-level envelopes of the rollouts ``traj`` (batch · alpha · points, time + 1, state) of
+    :func:`alpha_tube_inputs`: -> (lower, upper), each (batch, alpha, time + 1, state)."""
+    traj = traj.reshape(batch, pts.shape[0], pts.shape[1], traj.shape[1], traj.shape[2])
+    return nest_alpha_envelopes(traj.amin(dim=2), traj.amax(dim=2), alphas)
 
 
 def _outside_range(v: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor, margin: float) -> torch.Tensor:
@@ -445,13 +466,9 @@ class FuzzyPredictor(nn.Module):
         self._check_state(x0, "x0", True)
         self._check_controls(u, x0, True)
         pts = self.alpha_points(alphas)  # (alpha, points, param)
-        n_a, n_s = pts.shape[0], pts.shape[1]
-        b, t = x0.shape[0], u.shape[1]
-        p = pts.reshape(1, n_a * n_s, -1).expand(b, n_a * n_s, pts.shape[2]).reshape(b * n_a * n_s, -1)
-        xb = x0.unsqueeze(1).expand(b, n_a * n_s, x0.shape[1]).reshape(b * n_a * n_s, -1)
-        ub = u.unsqueeze(1).expand(b, n_a * n_s, t, u.shape[2]).reshape(b * n_a * n_s, t, -1)
-        traj = self.model.rollout(xb, ub, p).reshape(b, n_a, n_s, t + 1, -1)  # each point's own actuators
-        return nest_alpha_envelopes(traj.amin(dim=2), traj.amax(dim=2), alphas)  # (batch, alpha, time + 1, state)
+        xb, ub, p = alpha_tube_inputs(pts, x0, u)
+        # each point's own actuators; (batch, alpha, time + 1, state) each
+        return alpha_tube_of(self.model.rollout(xb, ub, p), x0.shape[0], pts, alphas)
 
     # ------------------------------------------------------------------ flags (scripted)
     @torch.jit.export

@@ -174,7 +174,7 @@ class _Job:
             t0 = time.perf_counter()
             flown = fast_model(model)  # its compiled twin when it has no rules (the same function, far cheaper)
             if flown is not model:
-                message += "; flown by its compiled predictor (the same model to 1e-9; predictor_compiled.so)"
+                message += "; its splits flown by its compiled twin (neurofuzzy.export.compiled: the same model to 1e-9)"
             scores = {"train": score_model(flown, splits["train"], dtype=dtype)}
             if not model.rules_active:
                 message += "; no eq. 7 polish (no learned values)"
@@ -262,11 +262,13 @@ class _Job:
 
 
 def _expected_cost(item: tuple) -> float:
-    """A rough order of the entries' fit times (measured on the default run, seconds), to start the longest first."""
+    """A rough order of the entries' fit and scoring times (seconds, from the default run's fit_s + eval_s: the MLP
+    88, the ARX 11, a physics candidate 7, a Takagi–Sugeno one 17-25 growing with its rules), to start the longest
+    first; only the order matters."""
     kind, x = item
     if kind == "baseline":
-        return {"mlp": 40.0, "arx": 11.0, "secant": 5.0}.get(x, 0.5)
-    return 8.0 if x[0] == "physics" else 14.0 + x[2]
+        return {"mlp": 88.0, "arx": 11.0, "secant": 5.0}.get(x, 0.5)
+    return 7.0 if x[0] == "physics" else 16.0 + x[2]
 
 
 def _workers(tms: Any, executor: Any, n_items: int) -> int:

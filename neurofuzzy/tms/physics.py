@@ -190,7 +190,6 @@ class SecantPhysics(nn.Module):
                     keep.append(where[(i, k)])
                     index[i, K + k], coeff[i, K + k] = len(keep) - 1, 1.0
         self.n_points = len(keep)
-        self._kept_points, self._all_points = keep, P  # (construction only: the folded evaluation's points)
         mass_index = torch.tensor([[0 if not k else where[(i, k)] for k in range(-K, K + 1)] for i in range(n)],
                                   dtype=torch.long).reshape(n, 2 * K + 1)
         self.register_buffer("force_params", P[:, keep].to(dtype))
@@ -202,10 +201,10 @@ class SecantPhysics(nn.Module):
         self.register_buffer("p_up", up_w.to(dtype))
         self.register_buffer("p_down", down_w.to(dtype))
         self.force_fn = _Forces(dtype)
-        self._init_fold(vehicle, P, where, up_w, down_w, nom, dtype)
+        self._init_fold(vehicle, P, keep, where, up_w, down_w, nom, dtype)
 
-    def _init_fold(self, vehicle: Any, P: torch.Tensor, where: dict, up_w: torch.Tensor, down_w: torch.Tensor,
-                   nom: torch.Tensor, dtype: torch.dtype) -> None:
+    def _init_fold(self, vehicle: Any, P: torch.Tensor, kept: List[int], where: dict, up_w: torch.Tensor,
+                   down_w: torch.Tensor, nom: torch.Tensor, dtype: torch.dtype) -> None:
         """The rule-free forces with the linear parameters folded into one point per vehicle (see
         :meth:`folded_forces`): when the parameter vector's fields are jointly affine in the linear parameters and
         so are the forces (both checked at random combinations), F(p0) + Σ_{i linear} δ_i ΔF_i = F(P(p_L)) with
@@ -240,7 +239,7 @@ class SecantPhysics(nn.Module):
             for k in range(-K, K + 1):
                 if k:
                     col = int(self.knot_index[i, K + k])
-                    src = self._kept_points[col]
+                    src = kept[col]  # the knot's column of P
                     if src not in keep:
                         keep.append(src)
                     index[i, K + k] = keep.index(src)
@@ -251,7 +250,7 @@ class SecantPhysics(nn.Module):
         self.register_buffer("fold_dP", dP.to(dtype).t().contiguous() if ok else torch.zeros(0, P.shape[0],
                                                                                             dtype=dtype))
         self.register_buffer("fold_linear", torch.tensor(lin if ok else [], dtype=torch.long))
-        self.register_buffer("fold_params", self._all_points[:, keep].to(dtype))
+        self.register_buffer("fold_params", P[:, keep].to(dtype))
         self.register_buffer("fold_knot_index", index)
         self.register_buffer("fold_nonlinear", mask)
 
@@ -289,6 +288,15 @@ class SecantPhysics(nn.Module):
         j = pos.floor().clamp(0, 2 * K - 1)
         return j.long(), pos - j
 
+    def _interpolate(self, table: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        """Each parameter's force deviation at its δ, linear between the knots of its segment: table (param,
+        2K+1, batch, 6) -> (param, batch, 6)."""
+        n, b = table.shape[0], table.shape[2]
+        j, w = self._knot_weights(p)
+        left = table.gather(1, j[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)  # (param, batch, 6)
+        right = table.gather(1, (j + 1)[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
+        return left + w.unsqueeze(2) * (right - left)
+
     def secants(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
         """(η̇ and F at p0: (batch, 12), each parameter's force deviation ΔF_i(δ_i), piecewise linear between the
         knots: (batch, param, 6))."""
@@ -298,11 +306,7 @@ class SecantPhysics(nn.Module):
         b = x.shape[0]
         table = F.index_select(0, self.knot_index.reshape(-1))[:, :, 6:] - f0[:, 6:].unsqueeze(0)
         table = table.reshape(n, m, b, 6) * self.knot_coeff[:, :, None, None]  # (param, 2K+1, batch, 6)
-        j, w = self._knot_weights(p)
-        left = table.gather(1, j[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)  # (param, batch, 6)
-        right = table.gather(1, (j + 1)[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
-        dev = left + w.unsqueeze(2) * (right - left)
-        return f0, dev.permute(1, 0, 2)
+        return f0, self._interpolate(table, p).permute(1, 0, 2)
 
     def folded_forces(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """[η̇, F̃] with no gains, F̃ = F(p0) + Σ_i δ_i ΔF_i(δ_i) (as :meth:`secants` summed), the linear parameters
@@ -330,10 +334,7 @@ class SecantPhysics(nn.Module):
             n, m = self.fold_knot_index.shape
             table = F[1:].index_select(0, self.fold_knot_index.reshape(-1))[:, :, 6:] - f0.unsqueeze(0)
             table = table.reshape(n, m, b, 6) * self.knot_coeff[:, :, None, None]
-            j, w = self._knot_weights(p)
-            left = table.gather(1, j[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
-            right = table.gather(1, (j + 1)[:, None, :, None].expand(n, 1, b, 6)).squeeze(1)
-            dev = (left + w.unsqueeze(2) * (right - left)) * self.fold_nonlinear.to(left.dtype)[:, None, None]
+            dev = self._interpolate(table, p) * self.fold_nonlinear.to(table.dtype)[:, None, None]
             force = torch.cat([force[:, :6], force[:, 6:] + dev.sum(0)], 1)
         return force
 
