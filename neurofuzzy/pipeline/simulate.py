@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 from dataclasses import dataclass
+from typing import Callable
 
 import torch
 
@@ -30,7 +31,8 @@ from neurofuzzy.tms.data import TrajectoryData
 from neurofuzzy.tms.scores import Split, Splits, tube_rule
 from neurofuzzy.tms.selection import SPLITS
 
-__all__ = ["Datasets", "run", "load", "make_split", "make_splits", "split_parameters", "at_vertex", "library_batches"]
+__all__ = ["Datasets", "run", "load", "make_split", "make_splits", "split_parameters", "at_vertex", "library_batches",
+           "simulate_splits"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,29 +144,45 @@ def check_memory(cfg: RunConfig, plan: dict) -> None:
         check_simulation_memory(size, what=f"the {name} split's simulation")
 
 
-def run(ctx: RunContext) -> Datasets:
-    """Simulate and save the four splits (see the module docstring)."""
-    cfg = ctx.config
+def simulate_splits(cfg: RunConfig, *, progress: bool = False, map_chunks: Callable | None = None,
+                    done: Callable[[str, ManeuverSet], None] | None = None) -> dict[str, ManeuverSet]:
+    """The four splits' maneuver sets of ``cfg``, {split name -> ManeuverSet} in :data:`SPLITS` order, exactly as
+    the stage makes them (its :func:`run` calls this; ``neurofuzzy simulate RUN.toml --csv`` writes them).
+
+    ``map_chunks(fn, items, what)`` computes a split's chunks of maneuvers (default: in turn, here; the stage
+    passes its executor's ``map``); ``done(name, ms)`` is called as each split is finished, before the next is
+    flown (the stage saves it there). Raises ``ValueError``, after every split, when a training maneuver failed at
+    the nominal parameters."""
     vehicle, fuzzy, plan = _plan(cfg)
     check_memory(cfg, plan)
     sim, lib = cfg.simulation, cfg.library
     dtype = getattr(torch, sim.simulation.dtype)
     sets = {}
     for name, (batch, values, roles, nominal) in plan.items():
-        ms = simulate_maneuver_set(vehicle, fuzzy, values, batch, roles=roles, nominal_index=nominal,
-                                   store_every=lib.store_every, method=sim.simulation.method, dtype=dtype,
-                                   chunk=lib.chunk, progress=ctx.progress and ctx.executor.is_main,
-                                   law_period=cfg.tms.dt,
-                                   map_chunks=lambda fn, items, name=name: ctx.executor.map(
-                                       fn, items, f"the {name} maneuvers"))
-        if ctx.executor.is_main:
-            ms.save(ctx.path(name))
-        ctx.say(f"  {name}: {ms.summary()}")
-        sets[name] = ms
+        chunks = None if map_chunks is None else \
+            (lambda fn, items, name=name: map_chunks(fn, items, f"the {name} maneuvers"))
+        sets[name] = simulate_maneuver_set(vehicle, fuzzy, values, batch, roles=roles, nominal_index=nominal,
+                                           store_every=lib.store_every, method=sim.simulation.method, dtype=dtype,
+                                           chunk=lib.chunk, progress=progress, law_period=cfg.tms.dt,
+                                           map_chunks=chunks)
+        if done is not None:
+            done(name, sets[name])
     if not bool(sets["train"].ok[:, sets["train"].nominal_index].all()):
         raise ValueError("a training maneuver failed at the nominal parameters (see train.pt's status); narrow "
                          "the [envelope] or shorten simulation.duration")
-    return _datasets(sets, cfg)
+    return sets
+
+
+def run(ctx: RunContext) -> Datasets:
+    """Simulate and save the four splits (see the module docstring)."""
+    def done(name: str, ms: ManeuverSet) -> None:
+        if ctx.executor.is_main:
+            ms.save(ctx.path(name))
+        ctx.say(f"  {name}: {ms.summary()}")
+
+    sets = simulate_splits(ctx.config, progress=ctx.progress and ctx.executor.is_main, map_chunks=ctx.executor.map,
+                           done=done)
+    return _datasets(sets, ctx.config)
 
 
 def load(ctx: RunContext) -> Datasets:
