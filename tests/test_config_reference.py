@@ -19,8 +19,9 @@ from neurofuzzy.utils import read_toml, write_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 # The fingerprint of the built-in run (its checkpoints and the README's figures belong to it); it changed from
-# 1c1e378f1231c808 when tms.dtype's default became float64.
-BUILTIN_FINGERPRINT = "5fe1caee65669e57"
+# 1c1e378f1231c808 when tms.dtype's default became float64, from 5fe1caee65669e57 when physical:8 left the default
+# Takagi–Sugeno candidates.
+BUILTIN_FINGERPRINT = "fc4adf5f53d1f7ee"
 
 
 def _config_dataclasses() -> set[type]:

@@ -589,8 +589,25 @@ def compiled_twin(model: Any) -> Optional[CompiledTwin]:
 
 def fast_model(model: Any) -> Any:
     """What flies a model's many rows: its :func:`compiled_twin` when there is one (a float64 physics model
-    without rules, a C compiler here), else the model itself."""
-    return compiled_twin(model) or model
+    without rules, a C compiler here), else for a Takagi–Sugeno, ARX or MLP model in eval mode its TorchScript
+    form (:func:`scripted_twin`), else the model itself. A twin is a snapshot: fly it before the model changes."""
+    return compiled_twin(model) or scripted_twin(model) or model
+
+
+def scripted_twin(model: Any) -> Optional[torch.jit.ScriptModule]:
+    """``torch.jit.script`` of a frozen copy of ``model`` (eval mode, no gradients) when it is a Takagi–Sugeno,
+    ARX or MLP model in eval mode, else None. TorchScript runs their many small operations with less overhead than
+    Python (a Takagi–Sugeno rollout ~1.7× faster here, a closed loop's step 1.1-1.5×) and the same kernels in the
+    same order: the same bits (tests/export/test_compiled.py). The twin is a snapshot of the weights."""
+    from neurofuzzy.export.files import frozen_copy
+    from neurofuzzy.tms.baseline_models import ARXModel, MLPModel
+    from neurofuzzy.tms.takagi_sugeno import TakagiSugenoModel
+    from neurofuzzy.utils.jit import quiet_jit
+
+    if not isinstance(model, (TakagiSugenoModel, ARXModel, MLPModel)) or model.training:
+        return None
+    with quiet_jit():
+        return torch.jit.script(frozen_copy(model))
 
 
 def _loader_source(path: Path) -> str:

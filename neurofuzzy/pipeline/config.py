@@ -151,11 +151,12 @@ class TMSConfig:
     """The candidates of the target model space (Takagi–Sugeno models and the physics-structured fuzzy model) and
     how they are identified."""
 
-    takagi_sugeno: tuple[str, ...] = field(default=("linear:1", "physical:1", "physical:2", "physical:4",
-                                                    "physical:8"), metadata={
+    takagi_sugeno: tuple[str, ...] = field(default=("linear:1", "physical:1", "physical:2", "physical:4"), metadata={
         "doc": "the Takagi–Sugeno candidates (eq. 2 read literally: the rules' local affine consequents are the "
                "model), each \"features:rules\": features linear (A ξ + B ā + G p + d) or physical (the products the "
-               "vehicle's forces are made of, and the fuzzy parameters' carriers), rules C >= 1", "unit": ""})
+               "vehicle's forces are made of, and the fuzzy parameters' carriers), rules C >= 1 (physical:8 is left "
+               "out by default: on the built-in run it was worse than C = 1 on validation and test, 10.7 and 295 "
+               "against 1.23 and 4.57, and the longest fit)", "unit": ""})
     rules: tuple[int, ...] = field(default=(1,), metadata={
         "doc": "rule counts C of the physics-structured candidates (nominal physics, the fuzzy parameters' secants, "
                "TSK gains: the top of the scale of complexity; [] for none). Every candidate is fitted and scored; "

@@ -79,6 +79,7 @@ def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
     the one in its result (else ValueError naming the checkpoint)."""
     import torch
 
+    from neurofuzzy.export.compiled import fast_model
     from neurofuzzy.tms.model_classes import model_from_payload
     from neurofuzzy.tms.model_space import RESULT_KIND
     from neurofuzzy.tms.scores import score_model
@@ -91,7 +92,8 @@ def verified_model(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> 
     model = model_from_payload(ck["model"]).eval()
     dtype = getattr(torch, cfg.tms.dtype)
     split = REPORTING
-    got, want = score_model(model, data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
+    # flown as the model space flew it (a physics model without rules by its compiled twin: the same function)
+    got, want = score_model(fast_model(model), data.splits[split], dtype=dtype).epsilon, sel.epsilon(split)
     # the same rollout of the same weights in the same dtype and chunks gives the same bits (measured: equal to the
     # last bit on the default run); 1e-6 leaves room only for a different thread count between the scoring and this
     # check, far below what an edit does (+0.05 on the consequents: test ε 0.0078 -> 0.88 there)

@@ -69,6 +69,8 @@ def complexity_figure(summary: dict, path: Path) -> Path:
     ax.axhline(summary["epsilon_star"], color="red", lw=1.2, label=f"ε* = {summary['epsilon_star']:g} (required)")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    if not any(math.isfinite(e) and e > 0 for row in eps_all for e in row):  # only ε* and baselines to scale on
+        ax.set_ylim(float(summary["epsilon_star"]) / 10, float(summary["epsilon_star"]) * 1e4)
     ax.set_xlabel("cost of the candidate: counted floating-point operations per vehicle-step (flops)")
     ax.set_ylabel("ε-level s (dimensionless, in D_add units)")
     ax.set_title(f"ε-level of each candidate per split against its cost (ε* = {summary['epsilon_star']:g})",
@@ -100,6 +102,10 @@ def _scale_panel(ax, summary: dict, cost: dict) -> None:
                label=f"the configured ε* = {summary['epsilon_star']:g}: {summary['selected'] or 'none'}")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    if not any(math.isfinite(v) for v in y):  # no candidate adequate at any ε: a log axis needs some range
+        ax.set_ylim(1.0, 1e5)
+        ax.text(0.5, 0.5, f"no candidate is adequate at any ε up to {max(eps, default=float('nan')):g}",
+                transform=ax.transAxes, ha="center", va="center", fontsize=9)
     ax.set_xlabel("required ε-level ε (dimensionless)")
     ax.set_ylabel("cost of the model it buys (flops per vehicle-step)")
     ax.set_title("Scale of complexity: what each ε* buys", fontsize=10)
@@ -165,6 +171,8 @@ def trajectories_figure(cfg, split, predictor, path: Path, maneuver: int = 0) ->
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    from neurofuzzy.export.compiled import fast_model
+    from neurofuzzy.export.predictor import alpha_tube_inputs, alpha_tube_of
     from neurofuzzy.utils import save_png
 
     W = split.n_vectors
@@ -175,8 +183,11 @@ def trajectories_figure(cfg, split, predictor, path: Path, maneuver: int = 0) ->
     dtype = predictor.fuzzy_nominal.dtype
     x0, u = d.states[nom_row:nom_row + 1, 0].to(dtype), d.controls[nom_row:nom_row + 1].to(dtype)
     alphas = torch.tensor(cfg.report.alphas, dtype=dtype)
-    lo, hi = predictor.alpha_tube(x0, u, alphas)
-    nom = predictor.rollout(x0, u, predictor.fuzzy_nominal[None])[0]
+    # predictor.alpha_tube's rollouts, flown by the model's compiled or TorchScript twin (the same function)
+    flown = fast_model(predictor.model)
+    pts = predictor.alpha_points(alphas)
+    lo, hi = alpha_tube_of(flown.rollout(*alpha_tube_inputs(pts, x0, u)), 1, pts, alphas)
+    nom = flown.rollout(x0, u, predictor.fuzzy_nominal[None])[0]
     half = (cfg.tms.epsilon_star * split.eps_add[maneuver]).sqrt()
     n_alpha = len(cfg.report.alphas)
     fig, axes = plt.subplots(len(cfg.report.states), 1, figsize=(10, 2.3 * len(cfg.report.states) + 1.2),

@@ -18,7 +18,11 @@ report         :class:`~.report.Report`               simulate, tms, proximity, 
 =============  =====================================  ===========================================================
 
 A stage marked ``everywhere`` runs on every rank (its work is spread by the executor:
-:mod:`neurofuzzy.pipeline.executor`); the others run on rank 0 only. Every stage is marked done in ``run.json``
+:mod:`neurofuzzy.pipeline.executor`); the others run on rank 0 only. A stage marked ``background`` (infosets and export: ~7 s of
+ellipsoids and ~10 s of ``torch.export`` and C compilation on the default run) starts in a forked process as soon
+as its inputs exist and runs beside the stages listed before it (after the tms stage: proximity, infosets and
+export side by side); at its turn its lines are printed, its output is loaded from the files it wrote and it is
+marked done (in one process with a fork start method; under torchrun, or without fork, it runs in turn). Every stage is marked done in ``run.json``
 (:class:`~neurofuzzy.pipeline.record.RunRecord`) once its files are written, with the SHA-256 of each of them;
 ``resume=True`` checks those digests (a file changed since its stage wrote it is named, and the run stops), loads
 the finished stages and continues with the first unfinished one.
@@ -58,14 +62,17 @@ class Stage:
     needs: tuple[str, ...] = ()
     everywhere: bool = False
     files: tuple[str, ...] = ()  # what it writes (RUN_FILES keys; a folder: every .pt file in it)
+    # started in a forked process as soon as its inputs exist, beside the stages before it in the list (one
+    # process, a fork start method); its output is then its ``load`` from the files it wrote
+    background: bool = False
 
 
 STAGES = (
     Stage("simulate", simulate, (), everywhere=True, files=("train", "holdout_vectors", "validation", "test")),
     Stage("tms", tms, ("simulate",), everywhere=True, files=("checkpoints",)),
     Stage("proximity", proximity, ("simulate", "tms"), files=("proximity",)),
-    Stage("infosets", infosets, ("simulate", "tms"), files=("infosets",)),
-    Stage("export", export, ("simulate", "tms"),
+    Stage("infosets", infosets, ("simulate", "tms"), background=True, files=("infosets",)),
+    Stage("export", export, ("simulate", "tms"), background=True,
           files=("torchscript", "export", "selected", "compiled", "compiled_source", "compiled_loader")),
     Stage("report", report, ("simulate", "tms", "proximity", "infosets", "export"),
           files=("summary", "report", "table", "fig_complexity", "fig_proximity", "fig_trajectories")),
@@ -175,14 +182,80 @@ def _stage_threads(config: RunConfig, name: str) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+class _Background:
+    """A stage's ``run`` in a forked process (its lines kept for the stage's turn in the output): start it, then
+    :meth:`join` for (its lines, its own wall time or its error) once the stages before it are done."""
+
+    def __init__(self, ctx: RunContext, stage: Stage, args: list) -> None:
+        import multiprocessing
+
+        self._mp = multiprocessing.get_context("fork")
+        self._recv, send = self._mp.Pipe(duplex=False)
+        self._proc = self._mp.Process(target=self._child, args=(ctx, stage, args, send), daemon=True)
+        self._proc.start()
+        send.close()
+
+    @staticmethod
+    def _child(ctx: RunContext, stage: Stage, args: list, send: Any) -> None:
+        from dataclasses import replace
+
+        from neurofuzzy.utils.threads import set_threads
+
+        # one thread: it shares the cores with the stages beside it, and a forked child must not start an OpenMP
+        # team (the parent's, copied by fork, would deadlock it: measured, the infosets stage hung)
+        torch.set_num_threads(1)
+        set_threads(1)
+        lines: list[str] = []
+        start = time.perf_counter()
+        try:
+            with _stage_threads(ctx.config, stage.name):
+                stage.module.run(replace(ctx, echo=lines.append), *args)
+            send.send(("ok", lines, time.perf_counter() - start))
+        except BaseException as exc:  # noqa: BLE001 (every error goes back to the parent, which raises it)
+            try:
+                send.send(("error", lines, exc))
+            except Exception:  # an exception that does not pickle: its type and message
+                send.send(("error", lines, RuntimeError(f"{type(exc).__name__}: {exc}")))
+        finally:
+            send.close()
+
+    def join(self) -> tuple[list[str], float | BaseException]:
+        """(the lines it said, its wall time in seconds or the error it raised)."""
+        try:
+            kind, lines, value = self._recv.recv()
+        except EOFError:  # the process died without a word (killed, out of memory)
+            self._proc.join()
+            return [], RuntimeError(f"the background stage's process ended with exit code {self._proc.exitcode} "
+                                    f"before it finished")
+        self._proc.join()
+        return lines, value
+
+
+def _can_fork(ctx: RunContext) -> bool:
+    import multiprocessing
+
+    return ctx.executor.world_size == 1 and "fork" in multiprocessing.get_all_start_methods()
+
+
 def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[str, float]]:
     outputs: dict[str, Any] = {}
     seconds: dict[str, float] = {}
+    started: dict[str, _Background] = {}
     for stage in STAGES:
         resumed = stage.name in done
         ctx.say(f"[{stage.name}]" + (" (resumed)" if resumed else "")
                 + (f" on {ctx.executor.world_size} ranks" if ctx.executor.world_size > 1 else ""))
         start = time.perf_counter()
+        if stage.name in started:  # it ran beside the stages before it: its files are written, load them
+            lines, own = started.pop(stage.name).join()
+            for line in lines:
+                ctx.say(line)
+            if isinstance(own, BaseException):
+                raise own
+            outputs[stage.name] = stage.module.load(ctx, *[outputs[n] for n in stage.needs])
+            ctx.record.mark(stage.name, files=_written(ctx, stage))
+            seconds[stage.name] = round(own, 2)  # its own wall time, beside the stages it overlapped
+            continue
         fn = stage.module.load if resumed else stage.module.run
         args = [outputs[n] for n in stage.needs]
         if resumed:
@@ -203,4 +276,8 @@ def _run_stages(ctx: RunContext, done: set[str]) -> tuple[dict[str, Any], dict[s
             value = ctx.executor.main(main_only, f"the {stage.name} stage")
         outputs[stage.name] = value
         seconds[stage.name] = round(time.perf_counter() - start, 2)
+        for later in STAGES:  # a background stage whose inputs now exist starts beside the next stages
+            if (later.background and later.name not in outputs and later.name not in started
+                    and later.name not in done and all(n in outputs for n in later.needs) and _can_fork(ctx)):
+                started[later.name] = _Background(ctx, later, [outputs[n] for n in later.needs])
     return outputs, seconds

@@ -83,7 +83,7 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
     fuzzy = build_fuzzy(cfg.simulation, vehicle)
     eps_add = test_split.eps_add[m]
     dtype = model.z_mean.dtype
-    flown = fast_model(model)  # a physics model without rules: its compiled twin (the same function)
+    flown = fast_model(model)  # its compiled or TorchScript twin where it has one (the same function)
     calls = []
 
     @torch.no_grad()

@@ -345,8 +345,10 @@ def _init_mlp(data: TrajectoryData, vehicle: dict, param_names: Sequence[str] | 
 
 class MLPTrainer:
     """One MLP baseline in training (known kinematics: the network predicts only the body-velocity increments),
-    on the model's own actuators along the commands, in ``dtype`` (float32 by default: faster on a CPU than
-    float64, and the run scores its models in float32). (Training through the model's TorchScript form is not
+    on the model's own actuators along the commands: the one-step warm start in ``warm_dtype`` (float32 by
+    default: its minibatch products are arithmetic-bound, twice as fast as in float64 here, and their rounding is
+    far below the minibatches' noise), the rollouts and what :meth:`model` returns in ``dtype`` (float32 by
+    default; the run passes its tms.dtype). (Training through the model's TorchScript form is not
     faster here on one thread, and its optimising executor changes the rounding between a process's first calls
     and its later ones, which would make a fit depend on what ran before it.)
 
@@ -361,8 +363,10 @@ class MLPTrainer:
     def __init__(self, data: TrajectoryData, *, vehicle: dict, param_names: Sequence[str] | None = None,
                  hidden: int = 64, features: str = "physical_p", seed: int = 0,
                  schedule: MLPTraining | None = None, weights: torch.Tensor | None = None,
-                 dtype: torch.dtype = torch.float32, warm_rows_from: "MLPTrainer | None" = None) -> None:
+                 dtype: torch.dtype = torch.float32, warm_rows_from: "MLPTrainer | None" = None,
+                 warm_dtype: torch.dtype = torch.float32) -> None:
         self.schedule = schedule or MLPTraining()
+        self.dtype, self.warm_dtype = dtype, warm_dtype
         if self.schedule.horizon_end > data.n_steps:
             raise ValueError(f"horizon_end must be <= {data.n_steps} (the data's steps), got "
                              f"{self.schedule.horizon_end}")
@@ -382,10 +386,10 @@ class MLPTrainer:
                     v, g = [], []
                     for chunk in idx.split(_CHUNK):
                         x, a, p, xn = tr64.rows(chunk)
-                        v.append(model.regressors(x[:, :_N_VEHICLE], a, p).to(dtype))
-                        g.append(_normalised_targets(model, _targets(model, x, xn)).to(dtype))
+                        v.append(model.regressors(x[:, :_N_VEHICLE], a, p).to(warm_dtype))
+                        g.append(_normalised_targets(model, _targets(model, x, xn)).to(warm_dtype))
                     self._v, self._g = torch.cat(v), torch.cat(g)
-            self._model = model.to(dtype)
+            self._model = model.to(warm_dtype)  # to ``dtype`` when the rollouts start (:meth:`_in_dtype`)
             self._tracks = _Tracks(*(t.to(dtype) for t in (tr64.states, tr64.a_mean, tr64.commands, tr64.params)))
         self._weights = weights.to(dtype)
         self._gen = torch.Generator().manual_seed(int(seed) + 1)  # the sampling stream, apart from the init's
@@ -424,10 +428,17 @@ class MLPTrainer:
             opt.step()
         self.warm_done = stop
 
+    def _in_dtype(self) -> MLPModel:
+        """The model in ``dtype``: the model itself once the rollouts have started, else a copy of the warm
+        start's."""
+        if next(self._model.parameters()).dtype == self.dtype:
+            return self._model
+        return copy.deepcopy(self._model).to(self.dtype)
+
     def validate(self, fn: Callable[[Any], tuple]) -> tuple:
-        """key = fn(model) (smaller is better); the best state is kept."""
+        """key = fn(model in ``dtype``) (smaller is better); the best state is kept."""
         with torch.no_grad():
-            key = tuple(fn(self._model))
+            key = tuple(fn(self._in_dtype()))
         self.history.append((self.stage, key))
         if self._best is None or key < self._best[0]:
             self._best = (key, self.stage, {k: v.detach().clone() for k, v in self._model.state_dict().items()})
@@ -440,6 +451,7 @@ class MLPTrainer:
             self._rollouts(validate)
 
     def _rollouts(self, validate: Callable[[Any], tuple] | None) -> None:
+        self._model = self._in_dtype()
         sched, tr = self.schedule, self._tracks
         params = list(self._model.parameters())
         opt = torch.optim.Adam(params, lr=sched.rollout_lr)
@@ -472,7 +484,7 @@ class MLPTrainer:
 
     def model(self) -> MLPModel:
         """A copy of the model at its best validated state (the current one when none was validated)."""
-        m = copy.deepcopy(self._model)
+        m = copy.deepcopy(self._model).to(self.dtype)
         if self._best is not None:
             m.load_state_dict(self._best[2])
         return m.eval()

@@ -160,6 +160,7 @@ def fit_baseline(name: str, data: Any, splits: Any, *, n_parameters: int | None 
 
 
 def _fit_and_score(name, data, splits, n_parameters, tms, base, mlp_widths, mlp_schedule):
+    from neurofuzzy.export.compiled import fast_model
     from neurofuzzy.tms.flight import fly
     from neurofuzzy.tms.scores import score_predictions
     from neurofuzzy.tms.selection import SPLITS, CandidateResult
@@ -175,9 +176,10 @@ def _fit_and_score(name, data, splits, n_parameters, tms, base, mlp_widths, mlp_
     fit_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     scores, diverged = {}, []
+    flown = fast_model(model)  # its TorchScript form: the same bits, less overhead a step
     with torch.no_grad():
         for s in SPLITS:
-            pred = fly(model, splits[s], dtype=dtype)[..., :12]
+            pred = fly(flown, splits[s], dtype=dtype)[..., :12]
             scores[s] = score_predictions(pred, splits[s])
             where = divergence(pred, splits[s])
             if where is not None:

@@ -94,6 +94,7 @@ def count_flops(model: Any, lower: Sequence[float], upper: Sequence[float], batc
     """Floating-point operations of one vehicle-step of ``model.step`` (module docstring), an integer; p drawn from
     the support [lower, upper] (no model's count depends on p's value: it only has to be a valid input)."""
     counts = []
+    model.step(*example_inputs(model, 1, lower, upper))  # whatever a first call builds once (a cached table)
     for b in (batch, 2 * batch):
         x, u, p = example_inputs(model, b, lower, upper)
         with _FlopCounter() as c:

@@ -196,13 +196,14 @@ class _Job:
 
     def takagi_sugeno(self, features: str, c: int):
         from neurofuzzy.tms.takagi_sugeno import TakagiSugenoConfig, TakagiSugenoModel
-        from neurofuzzy.tms.takagi_sugeno_fit import fit_takagi_sugeno, refine_takagi_sugeno
+        from neurofuzzy.tms.takagi_sugeno_fit import FlightTwin, fit_takagi_sugeno, refine_takagi_sugeno
 
         tms, eps_star, splits = self.cfg.tms, float(self.cfg.tms.epsilon_star), self.splits
         dtype = getattr(torch, tms.dtype)
         checkpoint = f"candidate_ts_{features}_C{c}"
         curve: list = []
         held = _held_out_rows(splits["validation"])
+        twin: list = []  # the model's FlightTwin (TorchScript: the same flight, cheaper), made at the first epoch
 
         def build(kept: list):
             model = TakagiSugenoModel(TakagiSugenoConfig(**_ts_base(self.base), n_rules=c, features=features))
@@ -213,7 +214,9 @@ class _Job:
                        f"increments' RMS")
             if tms.refine_epochs:
                 def on_epoch(epoch: int, values: dict) -> None:  # the held-out ε-level beside the window values
-                    curve.append((epoch, {**values, "held_out_epsilon": held(model)}))
+                    if not twin:
+                        twin.append(FlightTwin(model))
+                    curve.append((epoch, {**values, "held_out_epsilon": held(twin[0])}))
 
                 rep = refine_takagi_sugeno(model, splits["train"], epsilon_star=eps_star, epochs=tms.refine_epochs,
                                            lam=1.0, ridge=tms.ridge, seed=tms.seed, on_epoch=on_epoch)
@@ -221,7 +224,8 @@ class _Job:
             model = model.to(dtype).eval()
             fit_s = time.perf_counter() - t0
             t0 = time.perf_counter()
-            scores = {s: score_model(model, splits[s], dtype=dtype, keep=kept if s == "test" else None)
+            flown = fast_model(model)  # its TorchScript form: the same bits, less overhead a step
+            scores = {s: score_model(flown, splits[s], dtype=dtype, keep=kept if s == "test" else None)
                       for s in SPLITS}
             name = f"TS {features} C={c}"
             return self._result(name, c, model, scores, fit_s, t0, message, checkpoint), model
@@ -299,6 +303,8 @@ def _pool_map(job: "_Job", method: str, items: list, workers: int) -> list:
     work is seeded and single-threaded, so the results are those of one process."""
     import multiprocessing
 
+    import torch._dynamo  # noqa: F401  (an optimizer's first construction imports it, ~1.7 s: once, before the fork)
+
     global _POOL_JOB
     _POOL_JOB = (job, method)
     try:
@@ -319,8 +325,8 @@ def _held_out_rows(split: Any, per_maneuver: int = 3) -> Callable[[Any], float]:
     data, eps_add = split.data.subset(rows), split.eps_add_rows()[rows]
 
     @torch.no_grad()
-    def level(model: Any) -> float:
-        d = data.to(next(iter(model.state_dict().values())).dtype)
+    def level(model: Any) -> float:  # a model or its FlightTwin
+        d = data.to(model.dtype)
         pred = model.rollout(d.states[:, 0], d.controls, d.params)[..., :12]
         return float(torch.nan_to_num(tube_level(pred, d.states, eps_add.to(d.states.dtype)), nan=math.inf).amax())
     return level

@@ -221,15 +221,31 @@ def _factors(words: Sequence[Word]) -> int:
 
 def _products(cols: torch.Tensor, index: torch.Tensor, n: int, factors: int = _FACTORS) -> torch.Tensor:
     """(..., n, batch): the products of ``factors`` gathered rows of ``cols`` (..., rows, batch) each (``index``
-    factor-major), one gather and one product over the factors."""
+    factor-major), one gather and one product over the factors; where a gradient flows back through them, the
+    factors multiplied one by one in the same order (the same bits: ``prod``'s backward costs several times the
+    multiplications')."""
     shape = list(cols.shape[:-2]) + [factors, n, cols.shape[-1]]
-    return cols.index_select(-2, index).view(shape).prod(-3)
+    g = cols.index_select(-2, index).view(shape)
+    if not (torch.is_grad_enabled() and cols.requires_grad):
+        return g.prod(-3)
+    parts = g.unbind(-3)
+    out = parts[0]
+    for k in range(1, factors):
+        out = out * parts[k]
+    return out
 
 
 class TakagiSugenoModel(nn.Module):
     """First-order TSK one-step model of the controlled vehicle with exact actuators and kinematics (see the
     module docstring). Learned: ``theta`` (regressors, rules, 6) in normalised units, and for C > 1 the premises'
-    ``centres`` and ``log_sigma`` (rules, premise) in normalised units."""
+    ``centres`` and ``log_sigma`` (rules, premise) in normalised units.
+
+    Inference (eval mode, no gradient wanted for the weights) reads the loop's matrix from a cache instead of
+    rebuilding it every call (:meth:`_tables`: in Python the cache is rebuilt whenever a weight or a normalisation
+    changed; a TorchScript module keeps the one it was scripted with, so script it after its weights are final,
+    or call ``train()`` on it to rebuild the matrix every call)."""
+
+    __jit_ignored_attributes__ = ["_cache_stamp"]
 
     n_states: Final[int]
     n_controls: Final[int]
@@ -246,6 +262,7 @@ class TakagiSugenoModel(nn.Module):
     loop_factors: Final[int]
     half_factors: Final[int]
     n_half: Final[int]
+    cross_flow: Final[bool]
     row_split: List[int]
 
     def __init__(self, config: TakagiSugenoConfig, *, dtype: Optional[torch.dtype] = None, device: Any = None
@@ -303,6 +320,9 @@ class TakagiSugenoModel(nn.Module):
         self.theta = nn.Parameter(torch.zeros(n_f, self.n_rules, 6, **kw))
         self.centres = nn.Parameter(torch.zeros(self.n_rules, n_z, **kw), requires_grad=self.n_rules > 1)
         self.log_sigma = nn.Parameter(torch.zeros(self.n_rules, n_z, **kw), requires_grad=self.n_rules > 1)
+        # :meth:`loop_matrix` of the current weights, kept for inference (:meth:`_tables`); empty until needed
+        self.register_buffer("loop_cache", torch.zeros(0, **kw), **fixed)
+        self._cache_stamp = None  # (data_ptr, version, dtype) of what the cache was built from
         self.reset_parameters()
 
     def _build_rollout_tables(self, words: List[Word], fixed: Dict[str, bool], kw: Dict[str, Any]) -> None:
@@ -357,6 +377,8 @@ class TakagiSugenoModel(nn.Module):
         loop_columns = (["1"] + ["K:" + "*".join(e) for e in const_mono[1:]] + ["V:" + "*".join(e) for e in vary_mono]
                         + list(_LOOP_STATE) + list(_LOOP_TAIL))
         self.loop_words, self.loop_columns, self.block_params = loop_words, loop_columns, blocks
+        # the hull's cross flow (the loop's last two columns) is computed only where a word reads it
+        self.cross_flow = any(f in ("Y_cf", "N_cf") for w in loop_words for f in w)
         self.n_blocks, self.n_const, self.n_vary, self.n_loop = len(blocks), len(const_mono), len(vary_mono), len(
             loop_words)
         self.const_factors, self.vary_factors, self.loop_factors = (_factors(const_mono), _factors(vary_mono),
@@ -380,7 +402,8 @@ class TakagiSugenoModel(nn.Module):
         self.n_half, self.half_factors = len(half_words), _factors(half_words)
         self.register_buffer("half_gather", longs(_gather_index(half_words, _HALF_COLUMNS, self.half_factors)),
                              **fixed)
-        self.register_buffer("half_matrix", kin, **fixed)
+        self.register_buffer("rate_half", kin[:2].clone(), **fixed)  # the rates of φ, θ (in the loop)
+        self.register_buffer("kept_half", kin[2:].clone(), **fixed)  # Δτ × the rest (kept for after it)
 
     @torch.no_grad()
     def reset_parameters(self) -> None:
@@ -399,8 +422,7 @@ class TakagiSugenoModel(nn.Module):
         return self.theta.numel() + (self.centres.numel() + self.log_sigma.numel() if self.n_rules > 1 else 0)
 
     def flops_per_step(self) -> int:
-        """Floating-point operations per vehicle of one :meth:`step` (a rollout of one step, x with its actuator
-        columns), counted by hand from its operations the way :func:`neurofuzzy.tms.cost.count_flops` counts aten
+        """Floating-point operations per vehicle of one :meth:`step` (x with its actuator columns), counted by hand from its operations the way :func:`neurofuzzy.tms.cost.count_flops` counts aten
         operations: a pointwise operation (a multiply-add, a clamp, a transcendental function too) 1 per output
         element, a matrix product (n, k) @ (k, m) 2 k m per column (+ 1 per element for the add of ``addmm``), a
         reduction (prod, sum, softmax, cumsum, the extremes of the divergence check) 1 per input element; gathers,
@@ -412,8 +434,8 @@ class TakagiSugenoModel(nn.Module):
         flops = 2 * n_p + 3 * 3 + 3 + 6 * 3 + 3 + self.const_factors * self.n_const
         # per step before the loop: saturation, the pull (1 − e^{−Δτ/T}) s, the lag, ā, |ā|, the exogenous columns
         flops += 3 + 3 + 3 + 2 * 3 + 3 + self.vary_factors * self.n_vary
-        # the loop: cos, sin, 1/cos of (φ, θ); the cross flow along the strips; |ν|
-        flops += 3 * 2 + (2 * 2 * _STRIPS + 2 * _STRIPS + 2 * _STRIPS * 2) + 6
+        # the loop: cos, sin, 1/cos of (φ, θ); the cross flow along the strips (where a word reads it); |ν|
+        flops += 3 * 2 + (2 * 2 * _STRIPS + 2 * _STRIPS + 2 * _STRIPS * 2) * self.cross_flow + 6
         flops += self.loop_factors * self.n_loop + 2 * self.n_loop * rows  # the words' products, the matrix product
         flops += 6 * c * self.n_blocks  # each block's multiply-add
         if c > 1:
@@ -421,9 +443,9 @@ class TakagiSugenoModel(nn.Module):
         flops += 6 + 2 + 3 * 2 + 6  # the increment box, (φ, θ)_½, their cos, sin, 1/cos, ν̄
         flops += self.half_factors * self.n_half + (2 * self.n_half * 2 + 2) + 2 * self.n_half * 4 + 6  # kinematics,
         # ν(τ+1)
-        # after the loop: ψ's running sum (2 elements for one step), its predictor (sin, cos, ·, ·, +, cos, /, +), the
-        # sin and cos of ψ_½, R_z(ψ_½) (4 ·, −, +), the position's running sum
-        flops += 2 + 8 + 2 + 6 + 3 * 2
+        # after the loop: ψ + Δψ, its predictor ψ_½ (sin, cos, ·, ·, +, cos, /, +), the sin and cos of ψ_½,
+        # R_z(ψ_½) (4 ·, −, +), the position's increment
+        flops += 1 + 8 + 2 + 6 + 3
         flops += 2 * 12  # the divergence check: the extremes of the vehicle states
         return flops
 
@@ -467,6 +489,40 @@ class TakagiSugenoModel(nn.Module):
         rest = rest.index_add(0, self.loop_word, torch.cat([sm[:, :lo], sm[:, lo + 6 * c:lo + 6 * c + 2]], 1))
         return torch.cat([dnu.transpose(1, 2).reshape((1 + nb) * 6 * c, n), rest.t()], 0).contiguous()
 
+    def _tables(self) -> torch.Tensor:
+        """:meth:`loop_matrix`, from the cache at inference (eval mode, and no gradient wanted for ``theta``),
+        else built anew (what training differentiates)."""
+        if not self.training and not (torch.is_grad_enabled() and self.theta.requires_grad):
+            if torch.jit.is_scripting():
+                if self.loop_cache.numel() > 0:
+                    return self.loop_cache
+            else:
+                return self._cached_tables()
+        return self.loop_matrix()
+
+    @torch.jit.unused
+    def _cached_tables(self) -> torch.Tensor:
+        """The cache, rebuilt when a tensor :meth:`loop_matrix` reads was changed or replaced since it was made
+        (under ``torch.export``/``torch.compile``, whose tensors have no storage, the matrix itself: part of the
+        program)."""
+        if torch.compiler.is_compiling():
+            return self.loop_matrix()
+        reads = (self.theta, self.centres, self.log_sigma, self.f_mean, self.f_scale, self.d_mean, self.d_scale,
+                 self.z_mean, self.z_scale)
+        stamp = tuple((t.data_ptr(), t._version, t.dtype) for t in reads)
+        if stamp != self._cache_stamp or self.loop_cache.numel() == 0:
+            with torch.no_grad():
+                self.loop_cache = self.loop_matrix().detach()
+            self._cache_stamp = stamp
+        return self.loop_cache
+
+    def __prepare_scriptable__(self) -> "TakagiSugenoModel":
+        """Before ``torch.jit.script``: the cache filled for the current weights when in eval mode (the scripted
+        module reads it at inference)."""
+        if not self.training:
+            self._cached_tables()
+        return self
+
     def _head(self, p: torch.Tensor) -> torch.Tensor:
         """[1, p̄] (1 + param, batch)."""
         return torch.cat([torch.ones_like(p[:, :1]), (p - self.p_nominal) / self.p_half], 1).t()
@@ -488,10 +544,18 @@ class TakagiSugenoModel(nn.Module):
         """A vehicle state that is not finite or leaves the divergence box makes the vehicle NaN from then on:
         xs (batch, time, 15) -> the same."""
         veh = xs[..., :12]
+        if not torch.jit.is_scripting():
+            if torch.compiler.is_exporting():  # a program has no data-dependent branch: always the general case
+                return self._marked(xs)
         # the common case in one pass over the states: the extremes of each state (NaN propagates through them)
         lo, hi = veh.amin((0, 1)), veh.amax((0, 1))
         if bool((torch.isfinite(lo) & torch.isfinite(hi) & (lo >= self.bound_low) & (hi <= self.bound_high)).all()):
             return xs
+        return self._marked(xs)
+
+    def _marked(self, xs: torch.Tensor) -> torch.Tensor:
+        """:meth:`_mark`'s general case: every vehicle NaN from its first state outside the box or not finite."""
+        veh = xs[..., :12]
         bad = ~torch.isfinite(veh).all(-1) | (veh < self.bound_low).any(-1) | (veh > self.bound_high).any(-1)
         bad = torch.cummax(bad.to(torch.int32), dim=1)[0] > 0  # (batch, time)
         veh = torch.where(bad.unsqueeze(-1), torch.full_like(veh, math.nan), veh)
@@ -504,9 +568,62 @@ class TakagiSugenoModel(nn.Module):
 
     @torch.jit.export
     def transition(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
-        """One step of Δτ without the divergence mark (what training differentiates; a rollout of one step): x
-        (batch, 12 or 15), the command u (batch, control) -> (batch, 15)."""
-        return self.rollout_unmarked(x, u.unsqueeze(1), p)[:, 1]
+        """One step of Δτ without the divergence mark: x (batch, 12 or 15), the command u (batch, control) ->
+        (batch, 15). The same operations as :meth:`rollout_unmarked`'s over one step (equal to it, to rounding),
+        without its passes over all steps (what a closed loop calls every step)."""
+        x = self.initial_state(x, u, p).t()  # (15, batch)
+        dt = self.dt
+        head = self._head(p)
+        lim = self.actuators.limits(p).t()
+        decay = self.actuators.decay(p, dt).t()
+        const = _products(head, self.const_gather, self.n_const, self.const_factors)
+        scale = head.index_select(0, self.block_rows).unbind(0)
+        s = torch.clamp(u.t(), -lim, lim)  # (control, batch)
+        a = x[12:15]
+        a_next = torch.addcmul(s * (1.0 - decay), decay, a)
+        am = torch.addcmul(s, a - s, self.actuators.mean_factor(p, dt).t())
+        exo = _products(torch.cat([head, a, am, am.abs()], 0), self.vary_gather, self.n_vary, self.vary_factors)
+        y = torch.cat([x[3:5], x[6:12]], 0)
+        y_next, kept = self._advance(y, const, exo, scale, self._tables(), self.increment_low.unsqueeze(1),
+                                     self.increment_high.unsqueeze(1))
+        psi = x[5:6]
+        psi_half = torch.add(psi, (torch.sin(y[0:1]) * y[6:7] + torch.cos(y[0:1]) * y[7:8]) / torch.cos(y[1:2]),
+                             alpha=0.5 * dt)
+        sp, cp = torch.sin(psi_half), torch.cos(psi_half)
+        fx, fy, fz = kept[1:2], kept[2:3], kept[3:4]
+        pos = x[:3] + torch.cat([cp * fx - sp * fy, sp * fx + cp * fy, fz], 0)
+        return torch.cat([pos, y_next[:2], psi + kept[0:1], y_next[2:], a_next], 0).t()
+
+    def _advance(self, y: torch.Tensor, const: torch.Tensor, exo: torch.Tensor, scale: List[torch.Tensor],
+                 matrix: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
+        """One step of the loop over what feeds back: y = [φ, θ, ν] (8, batch), the constant and this step's
+        exogenous columns, each block's p̄_i, the loop's matrix, the increment box (6, 1) -> (y(τ+1),
+        Δτ [ψ̇, the level frame's velocity] at the midpoint (4, batch))."""
+        c, nb, dt, b = self.n_rules, self.n_blocks, self.dt, y.shape[1]
+        ang, nu = y.split([2, 6])
+        cos = torch.cos(ang)
+        if self.cross_flow:
+            f = torch.mm(self.strip_in, y[3:8:4])  # (strips, batch): the cross flow v + x_k r along the hull
+            cf = torch.mm(self.strip_out, f * f.abs())  # (2, batch): mean of |f| f and of ξ |f| f
+            cols = torch.cat([const, exo, y, nu.abs(), torch.sin(ang), cos, torch.reciprocal(cos), cf], 0)
+        else:  # the same columns without the last two, which no word reads
+            cols = torch.cat([const, exo, y, nu.abs(), torch.sin(ang), cos, torch.reciprocal(cos)], 0)
+        out = torch.mm(matrix, _products(cols, self.loop_gather, self.n_loop, self.loop_factors)).split(
+            self.row_split)
+        dnu = out[0]
+        for j in range(nb):
+            dnu = torch.addcmul(dnu, out[j + 1], scale[j])
+        if c > 1:
+            w = torch.softmax(out[nb + 1], 0)  # (rules, batch): w̄_c
+            dnu = (w.unsqueeze(1) * dnu.view(c, 6, b)).sum(0)
+        dnu = torch.clamp(dnu, low, high)
+        ang_half = torch.add(ang, out[-1], alpha=0.5 * dt)  # φ, θ at the midpoint
+        cos = torch.cos(ang_half)
+        nu_mean = torch.add(nu, dnu, alpha=0.5)
+        half = torch.cat([const[:1], nu_mean, torch.sin(ang_half), cos, torch.reciprocal(cos)], 0)
+        terms = _products(half, self.half_gather, self.n_half, self.half_factors)
+        y_next = torch.cat([torch.addmm(ang, self.rate_half, terms, alpha=dt), nu + dnu], 0)
+        return y_next, torch.mm(self.kept_half, terms)
 
     @torch.jit.export
     def step(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -525,7 +642,7 @@ class TakagiSugenoModel(nn.Module):
         actuators and the exogenous columns for all steps; the loop over [φ, θ, ν]; ψ and the position for all
         steps (their increments, then running sums: the same additions, in the same order, as step by step)."""
         x = self.initial_state(x0, u[:, 0], p).t()  # (15, batch)
-        b, n, c, nb, dt = x.shape[1], u.shape[1], self.n_rules, self.n_blocks, self.dt
+        b, n, dt = x.shape[1], u.shape[1], self.dt
         head = self._head(p)  # (1 + param, batch)
         lim = self.actuators.limits(p).t()
         decay = self.actuators.decay(p, dt).t()  # (control, batch)
@@ -540,10 +657,8 @@ class TakagiSugenoModel(nn.Module):
             acts.append(a)
         act = torch.stack(acts, 0)  # (time + 1, control, batch)
         am = torch.addcmul(s, act[:-1] - s, self.actuators.mean_factor(p, dt).t())  # ā (time, control, batch)
-        matrix = self.loop_matrix()
+        matrix = self._tables()
         low, high = self.increment_low.unsqueeze(1), self.increment_high.unsqueeze(1)
-        rate_matrix, kept_matrix = self.half_matrix[:2], self.half_matrix[2:]
-        ones = const[:1]
         y = torch.cat([x[3:5], x[6:12]], 0)  # [φ, θ, ν] (8, batch)
         ys = [y]
         kept: List[torch.Tensor] = []
@@ -555,28 +670,9 @@ class TakagiSugenoModel(nn.Module):
                              1)
             vary = _products(base, self.vary_gather, self.n_vary, self.vary_factors)  # (k, vary, batch)
             for exo in vary.unbind(0):
-                ang, nu = y.split([2, 6])
-                cos = torch.cos(ang)
-                f = torch.mm(self.strip_in, y[3:8:4])  # (strips, batch): the cross flow v + x_k r along the hull
-                cf = torch.mm(self.strip_out, f * f.abs())  # (2, batch): mean of |f| f and of ξ |f| f
-                cols = torch.cat([const, exo, y, nu.abs(), torch.sin(ang), cos, torch.reciprocal(cos), cf], 0)
-                out = torch.mm(matrix, _products(cols, self.loop_gather, self.n_loop, self.loop_factors)).split(
-                    self.row_split)
-                dnu = out[0]
-                for j in range(nb):
-                    dnu = torch.addcmul(dnu, out[j + 1], scale[j])
-                if c > 1:
-                    w = torch.softmax(out[nb + 1], 0)  # (rules, batch): w̄_c
-                    dnu = (w.unsqueeze(1) * dnu.view(c, 6, b)).sum(0)
-                dnu = torch.clamp(dnu, low, high)
-                ang_half = torch.add(ang, out[-1], alpha=0.5 * dt)  # φ, θ at the midpoint
-                cos = torch.cos(ang_half)
-                nu_mean = torch.add(nu, dnu, alpha=0.5)
-                half = torch.cat([ones, nu_mean, torch.sin(ang_half), cos, torch.reciprocal(cos)], 0)
-                terms = _products(half, self.half_gather, self.n_half, self.half_factors)
-                y = torch.cat([torch.addmm(ang, rate_matrix, terms, alpha=dt), nu + dnu], 0)
+                y, rest_k = self._advance(y, const, exo, scale, matrix, low, high)
                 ys.append(y)
-                kept.append(torch.mm(kept_matrix, terms))  # Δτ [ψ̇, the level frame's velocity] at the midpoint
+                kept.append(rest_k)  # Δτ [ψ̇, the level frame's velocity] at the midpoint
         ys_all = torch.stack(ys, 1)  # (8, time + 1, batch)
         rest = torch.stack(kept, 1)  # (4, time, batch)
         # ψ(τ+1) = ψ + Δτ ψ̇(η_½, ν̄), summed in step order; its predictor ψ_½ = ψ + (Δτ/2) ψ̇(η, ν(τ))

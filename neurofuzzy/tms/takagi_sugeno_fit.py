@@ -44,7 +44,7 @@ from neurofuzzy.tms.flight import model_tracks
 from neurofuzzy.tms.takagi_sugeno import TakagiSugenoModel
 from neurofuzzy.tms.tube_penalty import tube_level
 
-__all__ = ["fit_takagi_sugeno", "refine_takagi_sugeno", "RefineReport"]
+__all__ = ["fit_takagi_sugeno", "refine_takagi_sugeno", "RefineReport", "FlightTwin"]
 
 
 def _scale(v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -170,6 +170,30 @@ def _windows(states: torch.Tensor, split, rows: torch.Tensor, n: int, horizon: i
             d.params[idx].to(states.dtype), split.eps_add_rows()[idx].to(states.dtype))
 
 
+class FlightTwin:
+    """A TorchScript copy of a model in training, for its flights without gradient (the refinement's check, the
+    held-out curve): the same operations at less overhead a step (a rollout ~1.7× faster here), in training mode
+    (it rebuilds its tables every call) and the model's current learned values copied in before each flight (the
+    model's consequents may be parametrized: the copy reads their values)."""
+
+    def __init__(self, model: TakagiSugenoModel) -> None:
+        from neurofuzzy.utils.jit import quiet_jit
+
+        state = {k: v.detach().clone() for k, v in model.state_dict().items() if not k.startswith("parametrizations.")}
+        state["theta"] = model.theta.detach().clone()
+        plain = TakagiSugenoModel(model.config, dtype=model.theta.dtype)
+        plain.load_state_dict(state)
+        with quiet_jit():
+            self.script = torch.jit.script(plain.train())
+        self.model, self.dtype = model, model.theta.dtype
+
+    @torch.no_grad()
+    def rollout(self, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+        for name in ("theta", "centres", "log_sigma"):
+            getattr(self.script, name).copy_(getattr(self.model, name))
+        return self.script.rollout(x0, u, p)
+
+
 class _Whitened(nn.Module):
     """Θ = unvec(L⁻ᵀ β): the consequents in the coordinates where the one-step least-squares problem is
     isotropic (L L ᵀ = AᵀA/N + λI), so that one Adam step moves every direction of the one-step output alike."""
@@ -227,9 +251,11 @@ def refine_takagi_sugeno(model: TakagiSugenoModel, split, *, epsilon_star: float
     dc = judge.data.subset(check).to(dtype)
     ea_check = judge.eps_add_rows()[check].to(dtype)
 
+    twin: list = []  # the model's FlightTwin, made once the whitening is registered
+
     @torch.no_grad()
     def check_level() -> float:
-        pred = model.rollout(dc.states[:, 0], dc.controls, dc.params)[..., :12]
+        pred = twin[0].rollout(dc.states[:, 0], dc.controls, dc.params)[..., :12]
         return float(torch.nan_to_num(tube_level(pred, dc.states, ea_check), nan=math.inf).amax())
 
     x, am, p, _ = _samples(model, d, max_samples, seed + 1)
@@ -239,6 +265,7 @@ def refine_takagi_sugeno(model: TakagiSugenoModel, split, *, epsilon_star: float
     parametrize.register_parametrization(model, "theta", _Whitened(chol, model.n_rules, gram.shape[0] //
                                                                     model.n_rules, dtype))
     beta0 = model.parametrizations.theta.original.detach().clone()
+    twin.append(FlightTwin(model))
     try:
         best = (check_level(), {k: v.detach().clone() for k, v in model.state_dict().items()})
         before = best[0]

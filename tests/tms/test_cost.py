@@ -51,9 +51,12 @@ def test_counted_flops_of_a_known_map():
                                                                            premise_states=("u", "r"))])
 def test_counted_flops_equal_the_takagi_sugeno_hand_count(kw):
     """The dispatch counter and the class's own count of its operations (written from the code, by hand) agree:
-    an integer per vehicle, independent of the batch."""
+    an integer per vehicle, independent of the batch, in training mode and at inference (eval mode: the loop's
+    matrix from its cache, built by the first call)."""
     model = _ts(**kw)
     assert count_flops(model, LOWER, UPPER) == model.flops_per_step() == count_flops(model, LOWER, UPPER, batch=3)
+    model.eval()
+    assert count_flops(model, LOWER, UPPER) == model.flops_per_step()
 
 
 def test_cost_grows_with_rules_and_regressors_and_is_measured_beside():

@@ -181,6 +181,80 @@ def test_torchscript_file_runs_without_the_package(tmp_path):
                                    rtol=1e-13, atol=1e-12)
 
 
+def _nan_equal(a: torch.Tensor, b: torch.Tensor) -> bool:
+    return bool(torch.equal(a.isnan(), b.isnan()) and torch.equal(a.nan_to_num(0.0), b.nan_to_num(0.0)))
+
+
+def test_step_is_the_rollout_of_one_step_and_inference_reads_a_fresh_cached_matrix():
+    """What a closed loop calls (``step``, its own one-step path) gives the rollout's bits; inference (eval mode,
+    no gradient) reads the loop's matrix from a cache that follows every change of the weights, and gives the
+    bits that rebuilding the matrix (training mode) gives."""
+    model = _trained(n_rules=3, seed=21).eval()
+    g = torch.Generator().manual_seed(22)
+    x0, u, p = _states(7, g), _commands(7, 30, g), _params(7, g)
+    x0[0, 6] = 40.0  # one vehicle far outside the divergence box: NaN from its first step on
+    with torch.no_grad():
+        model.bound_high[6] = 30.0  # u
+        roll = model.rollout(x0, u, p)
+        x, steps = model.initial_state(x0, u[:, 0], p), []
+        for k in range(30):
+            x = model.step(x, u[:, k], p)
+            steps.append(x)
+        assert model.loop_cache.numel() > 0
+        assert _nan_equal(torch.stack(steps, 1), roll[:, 1:])
+        assert bool(roll[0, 1:, :12].isnan().all()) and bool(roll[1:].isfinite().all())
+        model.train()
+        assert _nan_equal(model.rollout(x0, u, p), roll)
+        model.eval()
+        model.theta.mul_(3.0)  # in place, in eval mode: the cache is rebuilt
+        changed = model.rollout(x0, u, p)
+        model.train()
+        assert _nan_equal(model.rollout(x0, u, p), changed) and not _nan_equal(changed, roll)
+    # with a gradient wanted for the weights the matrix is built anew, so the gradient reaches them
+    model.eval()
+    model.rollout_unmarked(x0[1:], u[1:], p[1:]).square().sum().backward()
+    assert model.theta.grad is not None and bool(model.theta.grad.abs().max() > 0)
+
+
+def test_predictor_files_of_a_takagi_sugeno_model(tmp_path):
+    """The run's predictor of a Takagi–Sugeno model: ``.ts`` (reading the scripted cache) and ``.pt2`` (one step,
+    the divergence mark without a data-dependent branch) loaded without neurofuzzy equal the eager predictor."""
+    from neurofuzzy.dynamics import CONTROL_NAMES
+    from neurofuzzy.export import FuzzyPredictor, save_predictor
+    from neurofuzzy.tms.actuators import MODEL_STATE_NAMES
+
+    model = _trained(n_rules=2, seed=23).eval()
+    with torch.no_grad():
+        model.bound_high[6] = 30.0  # u
+    pred = FuzzyPredictor(model, fuzzy_lower=LOWER, fuzzy_nominal=NOMINAL, fuzzy_upper=UPPER,
+                          state_names=MODEL_STATE_NAMES, control_names=CONTROL_NAMES, param_names=NAMES, dt=0.1,
+                          epsilon_level=0.1, epsilon_star=0.25, rules=2).eval()
+    ts, pt2 = save_predictor(pred, tmp_path / "p.ts", tmp_path / "p.pt2")
+    g = torch.Generator().manual_seed(24)
+    x0, u, p = _states(4, g), _commands(4, 25, g), _params(4, g)
+    x15 = model.initial_state(x0, u[:, 0], p)
+    x15[0, 6] = 40.0  # outside the divergence box: its step is NaN
+    with torch.no_grad():
+        roll, step = pred.rollout(x0, u, p), pred.step(x15, u[:, 0], p)
+    assert bool(step[0, :12].isnan().all()) and bool(step[1:].isfinite().all())
+    torch.save({"x0": x0, "u": u, "p": p, "x15": x15}, tmp_path / "inputs.pt")
+    out = run_without_package("""
+        import json, sys, torch
+        d = torch.load(sys.argv[3], weights_only=True)
+        m = torch.jit.load(sys.argv[1])
+        prog = torch.export.load(sys.argv[2]).module()
+        with torch.no_grad():
+            r, s = m.rollout(d["x0"], d["u"], d["p"]), m.step(d["x15"], d["u"][:, 0], d["p"])
+            e = prog(d["x15"], d["u"][:, 0], d["p"])
+        torch.save({"r": r, "s": s, "e": e}, sys.argv[4])
+        print(json.dumps({"cached": int(m.model.loop_cache.numel())}))
+    """, str(ts), str(pt2), str(tmp_path / "inputs.pt"), str(tmp_path / "out.pt"))
+    assert out["cached"] > 0
+    res = torch.load(tmp_path / "out.pt", weights_only=True)
+    assert _nan_equal(res["r"], roll) and _nan_equal(res["s"], step)
+    torch.testing.assert_close(res["e"], step, rtol=0, atol=1e-12, equal_nan=True)
+
+
 def test_checkpoint_round_trip():
     model = _trained(n_rules=4, seed=7)
     with torch.no_grad():
@@ -337,3 +411,50 @@ def test_the_fit_sets_the_boxes_and_two_rules_beat_one_on_a_two_rule_system():
     veh = data.states.reshape(-1, 12)
     assert bool((veh >= fitted.bound_low).all() and (veh <= fitted.bound_high).all())
     assert torch.isinf(fitted.bound_low[[0, 1, 2, 5]]).all()  # positions and heading are never bounded
+
+
+def test_the_scoring_flies_a_scripted_twin_with_the_same_bits():
+    """``fast_model`` gives an eval-mode model's TorchScript twin (a snapshot: what the scoring, eq. 8 and the
+    information sets fly, cheaper a step) and its rollouts and steps are the eager model's bits, call after call
+    (TorchScript's executor optimises a method after its first calls); a model in training mode is flown as is."""
+    from neurofuzzy.export.compiled import fast_model
+
+    model = _trained(n_rules=2, seed=25)
+    assert fast_model(model) is model
+    model.eval()
+    twin = fast_model(model)
+    assert isinstance(twin, torch.jit.ScriptModule)
+    g = torch.Generator().manual_seed(26)
+    x0, u, p = _states(9, g), _commands(9, 40, g), _params(9, g)
+    with torch.no_grad():
+        want, x = model.rollout(x0, u, p), model.initial_state(x0, u[:, 0], p)
+        for _ in range(4):
+            assert _nan_equal(twin.rollout(x0, u, p), want)
+            assert torch.equal(twin.step(x, u[:, 0], p), model.step(x, u[:, 0], p))
+
+
+def test_the_refinements_flight_twin_follows_the_parametrized_model():
+    """The refinement's no-gradient flights (its check, the held-out curve) run on a TorchScript twin that reads the
+    model's current values, its consequents parametrized or not: the model's own rollout's bits after every change."""
+    from torch.nn.utils import parametrize
+
+    from neurofuzzy.tms.takagi_sugeno_fit import FlightTwin
+
+    class _Doubled(torch.nn.Module):
+        def forward(self, v):
+            return 2.0 * v
+
+        def right_inverse(self, v):
+            return 0.5 * v
+
+    model = _trained(n_rules=2, seed=27)
+    parametrize.register_parametrization(model, "theta", _Doubled())
+    twin = FlightTwin(model)
+    g = torch.Generator().manual_seed(28)
+    x0, u, p = _states(5, g), _commands(5, 30, g), _params(5, g)
+    for _ in range(2):
+        with torch.no_grad():
+            want = model.rollout(x0, u, p)
+            assert _nan_equal(twin.rollout(x0, u, p), want)
+            model.parametrizations.theta.original.mul_(1.5)
+            model.centres.add_(0.1)
