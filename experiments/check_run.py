@@ -164,6 +164,8 @@ def predict(model, grid: dict, params: torch.Tensor, dtype: torch.dtype) -> torc
     x0 = grid["states"][:, :, 0].reshape(M * W, n_x).to(dtype)
     u = grid["controls"].reshape(M * W, T1 - 1, -1).to(dtype)
     p = params.repeat(M, 1).to(dtype)  # rows maneuver-major
+    if not grid["maneuvers"]:  # data from outside without a maneuver table: every row on its recorded commands
+        return model.rollout(x0, u, p)[..., :12].reshape(M, W, T1, n_x)
     batch = ManeuverBatch.from_dict(grid["maneuvers"])
     closed = [m for m, c in enumerate(batch.closed_loop) if c]
     if not closed:
@@ -257,13 +259,26 @@ def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: 
         ends += [int(ri.nan_to_num(math.inf).argmin()), int(ri.nan_to_num(-math.inf).argmax())]
     idx = sorted(set(ends))
     mi = int(prox["maneuver_index"])
+    dtype = m.fuzzy_nominal.dtype
+    if prox.get("source") == "given vectors":  # a [data] run: the cut-defining points are test vectors, flown
+        # from their recorded rows (no simulator)
+        grid = model_grid(test_ms, dt)
+        one = {"states": grid["states"][mi:mi + 1, idx], "controls": grid["controls"][mi:mi + 1, idx], "t": grid["t"],
+               "maneuvers": ManeuverBatch.from_dict(test_ms.maneuvers).subset([mi]).to_dict()
+               if test_ms.maneuvers else {}}
+        chk.check("eq. 8: the points are the test split's given vectors", P.reshape(-1).tolist(),
+                  test_ms.params.reshape(-1).tolist())
+        pred = predict(m, one, P[idx], dtype)[0]
+        q = ((pred.to(torch.float64) - one["states"][0]) ** 2 / test_eps_add[mi]).sum(-1).amax(1)
+        chk.check(f"eq. 8: r of the {len(idx)} cut-defining given vectors, flown from their rows", q.tolist(),
+                  r[idx].tolist(), max(chk.rtol, 1e-4) if dtype == torch.float32 else chk.rtol)
+        return
     batch = ManeuverBatch.from_dict(test_ms.maneuvers).subset([mi])
     sim = simulate_maneuver_set(Vehicle.from_dict(test_ms.vehicle), _Fuzzy(fz), P[idx], batch,
                                 roles=("check",) * len(idx), nominal_index=None,
                                 store_every=float(test_ms.t[1] - test_ms.t[0]), method=test_ms.info["method"],
                                 law_period=test_ms.info.get("law_period"))
     grid = model_grid(sim, dt)
-    dtype = m.fuzzy_nominal.dtype
     pred = predict(m, grid, P[idx], dtype)[0]
     q = ((pred.to(torch.float64) - grid["states"][0]) ** 2 / test_eps_add[mi]).sum(-1).amax(1)
     # the run rolled these points out in the eager model inside larger batches; here predictor.ts rolls out only

@@ -49,6 +49,7 @@ def sections() -> tuple[Section, ...]:
                                         SimulationConfig, VehicleConfig)
     from neurofuzzy.dynamics.library import Envelope
     from neurofuzzy.pipeline.config import LibraryConfig, ReportConfig, RunConfig, TMSConfig, TubeConfig
+    from neurofuzzy.pipeline.data_source import DataConfig
 
     return (
         Section("vehicle", VehicleConfig, ("simulation", "vehicle"), (SimulationConfig, "vehicle")),
@@ -60,6 +61,7 @@ def sections() -> tuple[Section, ...]:
         Section("tube", TubeConfig, ("tube",), (RunConfig, "tube")),
         Section("tms", TMSConfig, ("tms",), (RunConfig, "tms")),
         Section("report", ReportConfig, ("report",), (RunConfig, "report")),
+        Section("data", DataConfig, None, (RunConfig, "data")),
         Section("maneuver", ManeuverConfig, None, (SimulationConfig, "maneuver")),
     )
 
@@ -274,9 +276,12 @@ def default_toml(cfg: Any = None) -> str:
 
 # ------------------------------------------------------------------------------------------------ --check
 def is_run_config(data: Mapping[str, Any]) -> bool:
-    """A TOML table read from a file is a run config when it names ``extends``, ``library`` or ``envelope``; else
-    it is read as a simulation config."""
-    return any(k in data for k in ("extends", "library", "envelope"))
+    """A TOML table read from a file is a run config when it names ``extends``, ``library``, ``envelope`` or
+    ``data``; else it is read as a simulation config."""
+    return any(k in data for k in ("extends", "library", "envelope", "data"))
+
+
+SPLIT_KEYS = ("train", "holdout_vectors", "validation", "test")
 
 
 def check_config(path: str | Path) -> str:
@@ -291,6 +296,10 @@ def check_config(path: str | Path) -> str:
     path = Path(path)
     if is_run_config(read_toml(path)):
         cfg = RunConfig.from_toml(path)
+        if cfg.data is not None:
+            return (f"{path}: a valid run config on data (fingerprint {cfg.fingerprint()}): the splits' CSV folders "
+                    + ", ".join(f"{k} {v}" for k, v in cfg.data.to_dict().items() if k in SPLIT_KEYS)
+                    + f", candidates {', '.join(cfg.tms.takagi_sugeno)}, ε* = {cfg.tms.epsilon_star:g}")
         sim, lib = cfg.simulation, cfg.library
         what = (f"a valid run config (fingerprint {cfg.fingerprint()}): Q = {{q}} parameter vectors, "
                 f"{sum(lib.train.values())} training / {sum(lib.validation.values())} validation / "

@@ -27,6 +27,7 @@ from neurofuzzy.utils.validate import ConfigError, choice, integer, keys, real, 
 from neurofuzzy.data.config import SimulationConfig
 from neurofuzzy.dynamics import STATE_NAMES
 from neurofuzzy.dynamics.library import KINDS, Envelope
+from neurofuzzy.pipeline.data_source import DataConfig
 from neurofuzzy.utils import read_toml
 
 __all__ = ["RunConfig", "LibraryConfig", "TubeConfig", "TMSConfig", "ReportConfig", "default_config_path", "ts_specs"]
@@ -331,7 +332,7 @@ def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
     if not base_path.is_file():
         raise ConfigError(f"extends: no such config file {base_path}")
     base, base_dir = _read_with_extends(base_path, seen + (path.resolve(),))
-    if "file" in data.get("vehicle", {}):
+    if "file" in data.get("vehicle", {}) or "data" in data:  # its relative paths are this file's
         base_dir = path.parent
     if "vehicle" in data and ("preset" in data["vehicle"] or "file" in data["vehicle"]):
         base.get("vehicle", {}).pop("preset", None)  # a variant's vehicle replaces the base's, not adds to it
@@ -343,17 +344,17 @@ def _read_with_extends(path: Path, seen: tuple) -> tuple[dict, Path]:
 class RunConfig:
     """Everything a maneuver-library run needs (see the module docstring)."""
 
-    simulation: SimulationConfig = field(metadata={
+    simulation: SimulationConfig | None = field(default=None, metadata={
         "doc": "the vehicle, its fuzzy coefficients, the parameter set S_p and the time grid: description, "
                "[vehicle], [fuzzy], [sampling] and [simulation] as in a simulation config (no [maneuver]: the "
-               "maneuvers come from [envelope] and [library])", "unit": ""})
-    envelope: Envelope = field(metadata={
+               "maneuvers come from [envelope] and [library]); none in a [data] run", "unit": ""})
+    envelope: Envelope | None = field(default=None, metadata={
         "doc": "where the identification maneuvers may go: command limits and initial-state ranges (the exported "
-               "predictor's own envelope is the range of states and actuators the training flights then visit)",
-        "unit": ""})
-    library: LibraryConfig = field(metadata={
+               "predictor's own envelope is the range of states and actuators the training flights then visit); "
+               "none in a [data] run", "unit": ""})
+    library: LibraryConfig | None = field(default=None, metadata={
         "doc": "the maneuvers of each split drawn from the envelope, the held-out parameter vectors, and how the "
-               "flights are stored", "unit": ""})
+               "flights are stored; none in a [data] run", "unit": ""})
     tube: TubeConfig = field(default_factory=TubeConfig, metadata={
         "doc": "D_add of eq. 7, per maneuver: the admissible error of each state", "unit": ""})
     tms: TMSConfig = field(default_factory=TMSConfig, metadata={
@@ -361,8 +362,35 @@ class RunConfig:
         "unit": ""})
     report: ReportConfig = field(default_factory=ReportConfig, metadata={
         "doc": "what the report's trajectory figure draws", "unit": ""})
+    data: DataConfig | None = field(default=None, metadata={
+        "doc": "a run on trajectories from outside (neurofuzzy.pipeline.data_source): the four splits' CSV dataset "
+               "folders instead of [vehicle], [fuzzy], [sampling], [simulation], [envelope] and [library]",
+        "unit": ""})
+
+    @property
+    def description(self) -> str:
+        return self.data.description if self.data is not None else self.simulation.description
 
     def __post_init__(self) -> None:
+        if self.data is not None:
+            if any(v is not None for v in (self.simulation, self.envelope, self.library)):
+                raise ConfigError("data: a [data] run brings its vehicle, fuzzy parameters, maneuvers and time grid "
+                                  "in its files; leave out [vehicle], [fuzzy], [sampling], [simulation], [envelope] "
+                                  "and [library]")
+            if self.tms.rules:
+                raise ConfigError("tms.rules: the physics-structured candidates evaluate neurofuzzy's vehicle "
+                                  "model, which a [data] run does not have; set tms.rules = [] (its default in a "
+                                  "[data] run)")
+            if "secant" in self.tms.baselines:
+                raise ConfigError("tms.baselines: the secant baseline is the physics-structured structure; a [data] "
+                                  "run has no vehicle model for it")
+            if not self.tms.takagi_sugeno:
+                raise ConfigError("tms.takagi_sugeno: a [data] run's candidates are the Takagi–Sugeno ones; name "
+                                  "at least one")
+            return
+        if self.simulation is None or self.envelope is None or self.library is None:
+            raise ConfigError("library: missing section [library] (the maneuvers of each split), or name the "
+                              "trajectories of each split in [data]")
         step = self.simulation.simulation.step
         for key, value in (("library.store_every", self.library.store_every), ("tms.dt", self.tms.dt)):
             ratio = value / step
@@ -378,6 +406,8 @@ class RunConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None = None) -> "RunConfig":
         table(d, "config")
+        if "data" in d:
+            return cls._from_data_dict(d, base_dir)
         if "library" not in d:
             hint = (" (a single-maneuver config: that pipeline was retired, since a model of one maneuver is a curve "
                     "fit; start from `extends = \"default\"` and describe the maneuvers of each split in [library])"
@@ -397,6 +427,21 @@ class RunConfig:
                    report=section(ReportConfig, d.get("report", {}), "report"))
 
     @classmethod
+    def _from_data_dict(cls, d: Mapping[str, Any], base_dir: str | os.PathLike | None) -> "RunConfig":
+        """A [data] run: the data's sections and tube, tms and report (tms.rules [] unless given)."""
+        given = [k for k in _SIM_KEYS + ("envelope", "library") if k in d and k != "description"]
+        if given:
+            raise ConfigError(f"{given[0]}: a [data] run brings its vehicle, fuzzy parameters, maneuvers and time "
+                              f"grid in its files; leave out [vehicle], [fuzzy], [sampling], [simulation], "
+                              f"[envelope] and [library]")
+        keys(d, ("description", "data", "tube", "tms", "report"), "")
+        tms = dict(table(d.get("tms", {}), "tms"))
+        tms.setdefault("rules", [])
+        return cls(data=DataConfig.from_dict(d["data"], base_dir, str(d.get("description", ""))),
+                   tube=section(TubeConfig, d.get("tube", {}), "tube"), tms=section(TMSConfig, tms, "tms"),
+                   report=section(ReportConfig, d.get("report", {}), "report"))
+
+    @classmethod
     def from_toml(cls, path: str | os.PathLike | None = None) -> "RunConfig":
         """Read ``path`` (the built-in default when None), ``extends`` resolved; errors name the file and key."""
         path = Path(path) if path is not None else default_config_path()
@@ -408,6 +453,10 @@ class RunConfig:
             raise ConfigError(text if text.startswith(f"{path}:") else f"{path}: {text}") from None
 
     def to_dict(self) -> dict:
+        if self.data is not None:
+            data = self.data.to_dict()
+            return {"description": data.pop("description"), "data": data, "tube": self.tube.to_dict(),
+                    "tms": self.tms.to_dict(), "report": self.report.to_dict()}
         sim = self.simulation.to_dict()
         sim.pop("maneuver", None)
         return {**sim, "envelope": self.envelope.to_dict(), "library": self.library.to_dict(),

@@ -121,7 +121,7 @@ def make_predictor(ctx: RunContext, data: Datasets, space: ModelSpaceResult, mod
                         "model": MODEL_DESCRIPTIONS.get(type(model).__name__, type(model).__name__),
                         "model_class": type(model).__name__, "candidate": result.name,
                         "epsilon_levels": scores, "epsilon_level_split": "test",
-                        "envelope_config": cfg.envelope.to_dict(),
+                        "envelope_config": None if cfg.envelope is None else cfg.envelope.to_dict(),
                         "invariant_states": list(INVARIANT_STATES)}).eval()
 
 

@@ -31,6 +31,10 @@ __all__ = ["ProximityResult", "run", "load"]
 ALPHAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 TEXT = ("α-cuts [min, max] of r(p) over each α-cut box of p̃ (eq. 8), on the test maneuver where the selected model "
         "is worst; necessity / possibility of r ≤ ε*")
+TEXT_GIVEN = ("α-cuts [min, max] of r(p) over the test split's given parameter vectors inside each α-cut box of p̃ "
+              "(eq. 8 from the data: no simulator to search the boxes, so each cut is sampled, not searched, and its "
+              "max may be larger between the vectors), on the test maneuver where the selected model is worst; "
+              "necessity / possibility of r ≤ ε*")
 
 
 @dataclass(frozen=True)
@@ -44,18 +48,22 @@ class ProximityResult:
     vertex_max: float | None  # the largest r found at the support's vertices
     points: tuple[tuple[float, ...], ...]
     distances: tuple[float, ...]
+    # "search": every α-cut box searched by simulating the vehicle; "given vectors": a [data] run's test vectors
+    source: str = "search"
 
     def to_json(self) -> dict:
+        text = TEXT if self.source == "search" else TEXT_GIVEN
         return {"maneuver": self.maneuver, "maneuver_index": self.maneuver_index, **self.proximity.to_dict(),
                 "evaluations": self.evaluations, "vertex_max": self.vertex_max,
-                "points": [list(p) for p in self.points], "distances": list(self.distances), "text": TEXT}
+                "points": [list(p) for p in self.points], "distances": list(self.distances), "text": text,
+                "source": self.source}
 
     @classmethod
     def from_json(cls, d: dict) -> "ProximityResult":
         return cls(maneuver=d["maneuver"], maneuver_index=int(d["maneuver_index"]),
                    proximity=FuzzyProximity.from_dict(d), evaluations=int(d["evaluations"]),
                    vertex_max=d["vertex_max"], points=tuple(tuple(p) for p in d["points"]),
-                   distances=tuple(d["distances"]))
+                   distances=tuple(d["distances"]), source=d.get("source", "search"))
 
 
 def _write(ctx: RunContext, result: ProximityResult | None) -> None:
@@ -78,6 +86,10 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
         return None
     test_split = data.splits.test
     m = int(torch.tensor(sel.scores["test"].per_maneuver).argmax())
+    if cfg.data is not None:  # trajectories from outside: no simulator to search the boxes with
+        result = _on_given_vectors(cfg, data, model, m)
+        _write(ctx, result)
+        return result
     batch = ManeuverBatch.from_dict(data.test.maneuvers).subset([m])
     vehicle = build_vehicle(cfg.simulation.vehicle)
     fuzzy = build_fuzzy(cfg.simulation, vehicle)
@@ -112,6 +124,54 @@ def run(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityRe
                              points=tuple(tuple(p) for p in P_all.tolist()), distances=tuple(r_all.tolist()))
     _write(ctx, result)
     return result
+
+
+@torch.no_grad()
+def _on_given_vectors(cfg, data: Datasets, model, m: int) -> ProximityResult:
+    """Eq. 8 of a [data] run: r(p) at the test split's given vectors only (the model flown on maneuver ``m``'s
+    rows as the scoring flies them), each α-cut's [min, max] over the given vectors inside its box (the nominal is
+    in every cut). A sample of each cut, not a search of it: the sup between the vectors may be larger."""
+    from neurofuzzy.export.compiled import fast_model
+    from neurofuzzy.tms.flight import fly_data
+    from neurofuzzy.tms.proximity import FuzzyProximity, degrees
+
+    split, ms = data.splits.test, data.test
+    W = split.n_vectors
+    rows = torch.arange(m * W, (m + 1) * W)
+    d = split.data.subset(rows)
+    table = ms.maneuvers if ms.maneuvers else None
+    if table:
+        from neurofuzzy.dynamics.library import ManeuverBatch
+
+        table = ManeuverBatch.from_dict(table).subset([m]).to_dict()
+    dtype = next(t for t in model.state_dict().values() if t.is_floating_point()).dtype
+    pred = fly_data(fast_model(model), d, table, W, dtype=dtype)[..., :12].to(torch.float64)
+    r = ((pred - d.states.to(torch.float64)).square() / split.eps_add[m]).sum(-1).amax(1)
+    r = torch.where(split.ok[rows], r, torch.full_like(r, math.inf))
+    lo, nom, hi = (torch.tensor(ms.fuzzy[k], dtype=torch.float64) for k in ("lower", "nominal", "upper"))
+    P = ms.params.to(torch.float64)
+    lower, upper = [], []
+    for a in ALPHAS:
+        a_lo, a_hi = lo + a * (nom - lo), hi - a * (hi - nom)
+        tol = 1e-12 * (1 + P.abs())
+        inside = ((P >= a_lo - tol) & (P <= a_hi + tol)).all(1)
+        lower.append(float(r[inside].min()))
+        upper.append(float(r[inside].max()))
+    eps_star = float(cfg.tms.epsilon_star)
+    necessity, possibility = degrees(ALPHAS, lower, upper, eps_star)
+    vertex = at_vertex(P, _support(ms.fuzzy))
+    return ProximityResult(maneuver=split.maneuver_names[m], maneuver_index=m,
+                           proximity=FuzzyProximity(ALPHAS, tuple(lower), tuple(upper), necessity, possibility),
+                           evaluations=int(W), vertex_max=float(r[vertex].max()) if bool(vertex.any()) else None,
+                           points=tuple(tuple(p) for p in P.tolist()), distances=tuple(r.tolist()),
+                           source="given vectors")
+
+
+def _support(fuzzy: dict):
+    """A ManeuverSet's fuzzy table as the (lower, upper) holder :func:`at_vertex` reads."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(lower=fuzzy["lower"], upper=fuzzy["upper"])
 
 
 def load(ctx: RunContext, data: Datasets, space: ModelSpaceResult) -> ProximityResult | None:

@@ -198,6 +198,23 @@ def _plain(obj: Any) -> Any:
     return obj
 
 
+def _source(cfg: Any, data: Datasets) -> dict:
+    """Where the trajectories came from, and for a [data] run what it could not do without a simulator."""
+    if cfg.data is None:
+        return {"kind": "simulation", "text": "simulated by neurofuzzy's vehicle model over the maneuver library"}
+    replayed = [name for name in SPLITS if not data[name].maneuvers
+                and any((data[name].info.get("csv") or {}).get("closed_loop") or [])]
+    return {"kind": "data", "folders": {name: str(cfg.data.folder(name)) for name in SPLITS},
+            "digests": dict(cfg.data.digests), "description": cfg.data.description,
+            "without_a_simulator": [
+                "no physics-structured candidates and no secant baseline (they evaluate neurofuzzy's vehicle model)",
+                "eq. 8 over the test split's given parameter vectors only (no search inside the α-cut boxes)",
+                "the nominal ODE baseline is the recorded trajectory of the nominal vector"]
+            + ([f"the closed-loop maneuvers of {', '.join(replayed)} are replayed on their recorded commands (the "
+                f"data has no maneuver table to fly their laws around the model)"] if replayed else []),
+            "text": "read from CSV dataset folders ([data]); neurofuzzy's simulator is not used"}
+
+
 def build_summary(ctx: RunContext, data: Datasets, space: ModelSpaceResult, proximity: ProximityResult | None,
                   infosets: InfosetAgreement | None, exported: ExportedPredictor | None) -> dict:
     """The ``summary.json`` document of a run (every candidate as :meth:`CandidateResult.to_json`)."""
@@ -216,7 +233,9 @@ def build_summary(ctx: RunContext, data: Datasets, space: ModelSpaceResult, prox
         "proximity": None if proximity is None else proximity.to_json(),
         "information_sets": None if infosets is None else infosets.to_json(),
         "splits": {name: _split_info(name, data[name], data.splits[name]) for name in SPLITS},
-        "envelope": cfg.envelope.to_dict(), "tube": cfg.tube.to_dict(), "dt": float(cfg.tms.dt),
+        "source": _source(cfg, data),
+        "envelope": None if cfg.envelope is None else cfg.envelope.to_dict(), "tube": cfg.tube.to_dict(),
+        "dt": float(cfg.tms.dt),
         "state_names": list(STATE_NAMES), "param_names": list(data.train.fuzzy["names"]),
         "predictor": None if exported is None else _predictor_files(exported),
     })
@@ -294,6 +313,10 @@ def report_markdown(summary: dict) -> str:
              f"The simplest candidate adequate at each ε (the paper's {{a : s(a/a⁰) ≤ ε}}); at the configured "
              f"ε* = {summary['epsilon_star']:g}: **{sel or 'none'}**.", "", scale_markdown(summary), "",
              "## Data", ""]
+    source = summary.get("source") or {}
+    if source.get("kind") == "data":
+        lines += [f"Trajectories {source['text']}: " + "; ".join(f"`{k}` {v}" for k, v in source["folders"].items())
+                  + ". Without a simulator: " + "; ".join(source["without_a_simulator"]) + ".", ""]
     for name, info in summary["splits"].items():
         lines.append(f"- `{name}`: {len(info['maneuvers'])} maneuvers ({', '.join(info['kinds'])}) × "
                      f"{info['vectors']} parameter vectors {info['roles']}, {info['steps']} steps of {info['dt']:g} s"
@@ -303,8 +326,11 @@ def report_markdown(summary: dict) -> str:
         lines += ["", "## Fuzzy proximity (eq. 8)", "",
                   f"On test maneuver `{prox['maneuver']}` (the selected model's worst), r(p) = max over time of the "
                   f"tube level of the true state around the prediction for the same p; its α-cuts are the ranges "
-                  f"of r over each α-cut box of p̃ ({prox['evaluations']} simulated vehicles: a grid of each box, its "
-                  f"vertices included, then a compass search for the min and the max).", "",
+                  f"of r over each α-cut box of p̃ "
+                  + (f"({prox['evaluations']} simulated vehicles: a grid of each box, its vertices included, then a "
+                     f"compass search for the min and the max)." if prox.get("source", "search") == "search" else
+                     f"(over the {prox['evaluations']} given test vectors inside each box: sampled, not searched, so a "
+                     f"cut's max may be larger between them)."), "",
                   "| α | min r | max r |", "|---|---|---|"]
         lines += [f"| {a:g} | {_fmt(lo)} | {_fmt(hi)} |" for a, lo, hi in
                   zip(prox["alphas"], prox["lower"], prox["upper"])]

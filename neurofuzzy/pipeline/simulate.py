@@ -174,11 +174,21 @@ def simulate_splits(cfg: RunConfig, *, progress: bool = False, map_chunks: Calla
 
 
 def run(ctx: RunContext) -> Datasets:
-    """Simulate and save the four splits (see the module docstring)."""
+    """Simulate and save the four splits (see the module docstring); a [data] run reads them from its folders
+    instead (:mod:`neurofuzzy.pipeline.data_source`: no simulation)."""
     def done(name: str, ms: ManeuverSet) -> None:
         if ctx.executor.is_main:
             ms.save(ctx.path(name))
         ctx.say(f"  {name}: {ms.summary()}")
+
+    if ctx.config.data is not None:
+        from neurofuzzy.pipeline.data_source import read_data_splits
+
+        sets = read_data_splits(ctx.config.data, ctx.config.tms.dt)
+        for name, ms in sets.items():
+            done(name, ms)
+            ctx.say(f"    read from {ctx.config.data.folder(name)}")
+        return _datasets(sets, ctx.config)
 
     sets = simulate_splits(ctx.config, progress=ctx.progress and ctx.executor.is_main, map_chunks=ctx.executor.map,
                            done=done)

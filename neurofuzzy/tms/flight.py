@@ -44,10 +44,11 @@ class CommandModel(Protocol):
 def closed_loop_laws(maneuvers: dict | None, n_vectors: int) -> list[tuple[torch.Tensor, Any]]:
     """(rows, law) for the closed-loop maneuvers of a maneuver table (:meth:`ManeuverBatch.to_dict`) flown by
     ``n_vectors`` vectors each, rows maneuver-major: rows (n,) long, law(t, x (n, 12), actuators (n, 3)) ->
-    commands (n, 3). Empty when there are none (or no table)."""
+    commands (n, 3). Empty when there are none, or no table (``None`` or ``{}``: data from outside, whose
+    closed-loop maneuvers are replayed on their recorded commands)."""
     from neurofuzzy.dynamics.library import ManeuverBatch
 
-    if maneuvers is None:
+    if not maneuvers:
         return []
     batch = ManeuverBatch.from_dict(maneuvers)
     closed = [m for m, c in enumerate(batch.closed_loop) if c]
