@@ -146,3 +146,41 @@ def test_a_changed_folder_is_named(runs, tmp_path):
     traj.write_text(traj.read_text().replace("0", "1", 1))
     with pytest.raises(ValueError, match=r"data.test: the folder .* changed since this config was written"):
         RunConfig.from_dict(written)
+
+
+def _nan_cell(path: Path) -> str:
+    """The trajectory file with its third row's u_mps cell made NaN: -> the column."""
+    lines = path.read_text().splitlines()
+    cols = lines[0].split(",")
+    j = [c.strip() for c in cols].index("u_mps")
+    row = lines[2].split(",")
+    row[j] = "nan"
+    lines[2] = ",".join(row)
+    path.write_text("\n".join(lines) + "\n")
+    return "u_mps"
+
+
+def _drop_column(path: Path) -> str:
+    lines = path.read_text().splitlines()
+    cols = [c.strip() for c in lines[0].split(",")]
+    j = cols.index("q_radps")
+    path.write_text("\n".join(",".join(c for k, c in enumerate(line.split(",")) if k != j) for line in lines) + "\n")
+    return "q_radps"
+
+
+@pytest.mark.parametrize("damage, words", [(_nan_cell, "not a finite number"), (_drop_column, "missing")])
+def test_a_bad_trajectory_file_stops_the_run_with_one_line(runs, tmp_path, capsys, damage, words):
+    """A data folder's bad cell or missing column: exit 2 and one line naming the file, the column (and the row),
+    before any model is fitted; the user's files are left as they were."""
+    shutil.copytree(runs[0] / "foreign", tmp_path / "foreign")
+    traj = sorted((tmp_path / "foreign" / "validation" / "trajectories").iterdir())[1]
+    column = damage(traj)
+    before = {p: p.read_bytes() for p in (tmp_path / "foreign").rglob("*") if p.is_file()}
+    v = remus100()
+    data = {**{n: str(tmp_path / "foreign" / n) for n in SPLITS}, "vehicle": {k: float(v[k]) for k in ACTUATORS}}
+    out = tmp_path / "run"
+    assert cli_main(["run", str(_config(tmp_path, data)), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and traj.name in err[0] and column in err[0] and words in err[0], err
+    assert not (out / "checkpoints").exists() or not any((out / "checkpoints").iterdir())
+    assert {p: p.read_bytes() for p in (tmp_path / "foreign").rglob("*") if p.is_file()} == before
