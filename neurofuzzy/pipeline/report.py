@@ -97,7 +97,7 @@ GLOSSARY: tuple[tuple[str, str], ...] = (
     ("status", "`adequate`: a candidate whose ε-level is ≤ ε* on train, holdout_vectors and validation; "
      "`inadequate`: a candidate above ε* on at least one of them (a rollout that diverged counts as above); "
      "`baseline`: a reference model that is scored on every split but never selected (the nominal ODE: the "
-     "vehicle simulated at p0 whatever p is; secant physics: the physics candidates' structure without rules; ARX; "
+     "vehicle's trajectory at p0 whatever p is, simulated, or in a [data] run recorded; secant physics: the physics candidates' structure without rules; ARX; "
      "MLP). The selected model is the first adequate candidate in the order of counted flops per vehicle-step, "
      "then rules, then parameters; its test ε-level is the figure reported for it."),
     ("verdict", "the selected model against the nominal ODE on the test maneuvers: useful when its test ε-level "
@@ -307,7 +307,7 @@ def report_markdown(summary: dict) -> str:
              table_markdown(summary), "",
              "flops: counted per vehicle-step (the complexity order); μs: measured per vehicle-step of an eager "
              "50-step rollout on one thread at B vehicles (this machine, this run: reported, not used to order). "
-             "The nominal ODE predicts p0's trajectory whatever p is; the secant physics (when listed) is the "
+             "The nominal ODE predicts p0's trajectory (simulated, or in a [data] run recorded) whatever p is; the secant physics (when listed) is the "
              "physics candidates' structure without rules. Each candidate's `message` in summary.json says how it "
              "was identified and refined.", "",
              f"The simplest candidate adequate at each ε (the paper's {{a : s(a/a⁰) ≤ ε}}); at the configured "

@@ -244,7 +244,8 @@ class _Job:
                 scores = {s: score_predictions(splits[s].nominal_rows(), splits[s]) for s in SPLITS}
                 return CandidateResult(name="nominal ODE", kind="baseline", rules=None, parameters=0, scores=scores,
                                        status="baseline", eval_s=round(time.perf_counter() - t0, 3),
-                                       message="the vehicle simulated at p0 whatever p is"), None
+                                       message="the vehicle's trajectory at p0 whatever p is (simulated, or "
+                                               "recorded in a [data] run)"), None
             return self.keep("baseline_nominal", build)
         if name == "secant":
             def build(kept):
