@@ -168,19 +168,57 @@ def _drop_column(path: Path) -> str:
     return "q_radps"
 
 
-@pytest.mark.parametrize("damage, words", [(_nan_cell, "not a finite number"), (_drop_column, "missing")])
+def _wrong_unit(path: Path) -> str:
+    text = path.read_text()
+    path.write_text(text.replace("u_mps", "u_kn", 1))
+    return "u_kn"
+
+
+def _time_backwards(path: Path) -> str:
+    lines = path.read_text().splitlines()
+    j = [c.strip() for c in lines[0].split(",")].index("time_s")
+    a, b = lines[3].split(","), lines[4].split(",")
+    b[j] = a[j]  # the fourth sample at the third's time
+    lines[4] = ",".join(b)
+    path.write_text("\n".join(lines) + "\n")
+    return "time_s"
+
+
+def _ragged(path: Path) -> str:
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-3]) + "\n")
+    return ""  # the file is named; its length is the fault
+
+
+def _outside_support(path: Path) -> str:
+    """vectors.csv of the trajectory's folder: the second vector's C_d beyond its support."""
+    vectors = path.parent.parent / "vectors.csv"
+    lines = vectors.read_text().splitlines()
+    j = [c.strip() for c in lines[0].split(",")].index("C_d")
+    row = lines[2].split(",")
+    row[j] = "9.5"
+    lines[2] = ",".join(row)
+    vectors.write_text("\n".join(lines) + "\n")
+    return "C_d"
+
+
+@pytest.mark.parametrize("damage, words", [(_nan_cell, "not a finite number"), (_drop_column, "missing"),
+                                           (_wrong_unit, "unit"), (_time_backwards, "is not after"),
+                                           (_ragged, "rows"), (_outside_support, "support")])
 def test_a_bad_trajectory_file_stops_the_run_with_one_line(runs, tmp_path, capsys, damage, words):
-    """A data folder's bad cell or missing column: exit 2 and one line naming the file, the column (and the row),
-    before any model is fitted; the user's files are left as they were."""
+    """A data folder's bad cell, missing column, wrong unit suffix, time that goes back, ragged file or vector
+    outside its fuzzy support: exit 2 and one line naming the file and the column (and the row), before any model
+    is fitted; the user's files are left as they were."""
     shutil.copytree(runs[0] / "foreign", tmp_path / "foreign")
     traj = sorted((tmp_path / "foreign" / "validation" / "trajectories").iterdir())[1]
     column = damage(traj)
+    named = "vectors.csv" if damage is _outside_support else traj.name
     before = {p: p.read_bytes() for p in (tmp_path / "foreign").rglob("*") if p.is_file()}
     v = remus100()
     data = {**{n: str(tmp_path / "foreign" / n) for n in SPLITS}, "vehicle": {k: float(v[k]) for k in ACTUATORS}}
     out = tmp_path / "run"
     assert cli_main(["run", str(_config(tmp_path, data)), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and traj.name in err[0] and column in err[0] and words in err[0], err
+    assert len(err) == 1 and named in err[0] and column in err[0] and words in err[0], err
     assert not (out / "checkpoints").exists() or not any((out / "checkpoints").iterdir())
     assert {p: p.read_bytes() for p in (tmp_path / "foreign").rglob("*") if p.is_file()} == before
