@@ -260,6 +260,10 @@ def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: 
     idx = sorted(set(ends))
     mi = int(prox["maneuver_index"])
     dtype = m.fuzzy_nominal.dtype
+    # the run rolled these points out in the eager model inside larger batches; here predictor.ts rolls out only
+    # them: in float32 that moves r (a small difference of large states) by up to 3.3e-5 relative on the default
+    # run (measured), hence 1e-4 for float32 runs; float64 runs keep the run's rtol
+    rtol = max(chk.rtol, 1e-4) if dtype == torch.float32 else chk.rtol
     if prox.get("source") == "given vectors":  # a [data] run: the cut-defining points are test vectors, flown
         # from their recorded rows (no simulator)
         grid = model_grid(test_ms, dt)
@@ -271,7 +275,7 @@ def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: 
         pred = predict(m, one, P[idx], dtype)[0]
         q = ((pred.to(torch.float64) - one["states"][0]) ** 2 / test_eps_add[mi]).sum(-1).amax(1)
         chk.check(f"eq. 8: r of the {len(idx)} cut-defining given vectors, flown from their rows", q.tolist(),
-                  r[idx].tolist(), max(chk.rtol, 1e-4) if dtype == torch.float32 else chk.rtol)
+                  r[idx].tolist(), rtol)
         return
     batch = ManeuverBatch.from_dict(test_ms.maneuvers).subset([mi])
     sim = simulate_maneuver_set(Vehicle.from_dict(test_ms.vehicle), _Fuzzy(fz), P[idx], batch,
@@ -281,10 +285,6 @@ def check_proximity(chk: Checker, m, test_ms, test_eps_add: torch.Tensor, prox: 
     grid = model_grid(sim, dt)
     pred = predict(m, grid, P[idx], dtype)[0]
     q = ((pred.to(torch.float64) - grid["states"][0]) ** 2 / test_eps_add[mi]).sum(-1).amax(1)
-    # the run rolled these points out in the eager model inside larger batches; here predictor.ts rolls out only
-    # them: in float32 that moves r (a small difference of large states) by up to 3.3e-5 relative on the default
-    # run (measured), hence 1e-4 for float32 runs; float64 runs keep the run's rtol
-    rtol = max(chk.rtol, 1e-4) if dtype == torch.float32 else chk.rtol
     chk.check(f"eq. 8: r of the {len(idx)} cut-defining points, re-simulated", q.tolist(), r[idx].tolist(), rtol)
 
 

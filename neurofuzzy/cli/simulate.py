@@ -240,19 +240,12 @@ def _csv_of_run_config(args: argparse.Namespace, folder: Path) -> int:
 
     _write_whole(folder, write)
     for name in SPLITS:
-        print(f"{name}: {_shape(sets[name])} -> {folder / name}")
+        print(f"{name}: {sets[name].summary()} -> {folder / name}")
     # absolute paths: right whatever folder the run config that names them is in (TOML strings, JSON-escaped)
     data = ", ".join(f"{name} = {json.dumps(str((folder / name).resolve()))}" for name in SPLITS)
     print(f"wrote {folder} [{time.perf_counter() - start:.1f} s]; to run on them, the run config's [data] section: "
           f"{data}")
     return 0
-
-
-def _shape(ms) -> str:
-    """'2 maneuvers × 9 vectors, 50 steps of 0.1 s' (a ManeuverSet's size, failed trajectories counted)."""
-    bad, m = int((~ms.ok).sum()), ms.n_maneuvers
-    return (f"{m} maneuver{'s' if m != 1 else ''} × {ms.n_vectors} vectors, {ms.t.shape[0] - 1} steps of "
-            f"{float(ms.t[1] - ms.t[0]):g} s" + (f", {bad} failed" if bad else ""))
 
 
 def _write_whole(folder: Path, write) -> None:
@@ -309,7 +302,7 @@ def _csv_of_simulation_config(args: argparse.Namespace, folder: Path) -> int:
         return 0
     ms = _one_maneuver_set(cfg, ds, every)
     _write_whole(folder, lambda tmp: write_csv_dataset(ms, tmp))
-    print(f"wrote {folder}: maneuver {ms.names[0]}, {_shape(ms)} [{time.perf_counter() - start:.1f} s]")
+    print(f"wrote {folder}: maneuver {ms.names[0]}, {ms.summary()} [{time.perf_counter() - start:.1f} s]")
     return 0
 
 
@@ -320,13 +313,12 @@ def _one_maneuver_set(cfg, ds, every: int):
 
     from neurofuzzy.data.maneuver_set import ManeuverSet, _store
     from neurofuzzy.dynamics import ControlSchedule, make_maneuver
-    from neurofuzzy.pipeline.simulate import at_vertex
+    from neurofuzzy.pipeline.simulate import _grid_roles
 
     q, fuzzy = len(ds), ds.fuzzy
     states, act, cmd, status = _store(ds, 1, q, every)  # ds has the fields _store reads: states, actuators...
-    vertex = at_vertex(ds.params.values, fuzzy)
-    other = "grid" if ds.params.method == "grid" else "random"
-    roles = tuple("nominal" if w == ds.nominal_index else ("vertex" if bool(vertex[w]) else other) for w in range(q))
+    roles = _grid_roles(ds.params.values, fuzzy, ds.nominal_index,
+                        other="grid" if ds.params.method == "grid" else "random")
     name = cfg.maneuver.name
     h = cfg.simulation.step
     law = make_maneuver(name, torch.tensor([0.0, h], dtype=torch.float64), **dict(cfg.maneuver.params))

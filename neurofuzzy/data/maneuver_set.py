@@ -87,7 +87,8 @@ class ManeuverSet:
 
     def summary(self) -> str:
         bad = int((~self.ok).sum())
-        return (f"{self.n_maneuvers} maneuvers ({', '.join(sorted(set(self.kinds)))}) × {self.n_vectors} parameter "
+        noun = "maneuver" if self.n_maneuvers == 1 else "maneuvers"
+        return (f"{self.n_maneuvers} {noun} ({', '.join(sorted(set(self.kinds)))}) × {self.n_vectors} parameter "
                 f"vectors, {self.t.shape[0] - 1} steps of {float(self.t[1] - self.t[0]):g} s"
                 + (f", {bad} failed" if bad else ""))
 

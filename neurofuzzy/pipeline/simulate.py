@@ -68,9 +68,11 @@ def at_vertex(values: torch.Tensor, fuzzy) -> torch.Tensor:
     return (((values - lo).abs() <= 1e-12 * (1 + lo.abs())) | ((values - hi).abs() <= 1e-12 * (1 + hi.abs()))).all(1)
 
 
-def _grid_roles(values: torch.Tensor, fuzzy, nominal_index: int) -> tuple[str, ...]:
+def _grid_roles(values: torch.Tensor, fuzzy, nominal_index: int | None, other: str = "grid") -> tuple[str, ...]:
+    """Each vector's role: ``nominal`` (row ``nominal_index``), ``vertex`` (at an end of every support) or
+    ``other``."""
     vertex = at_vertex(values, fuzzy)
-    return tuple("nominal" if i == nominal_index else ("vertex" if bool(vertex[i]) else "grid")
+    return tuple("nominal" if i == nominal_index else ("vertex" if bool(vertex[i]) else other)
                  for i in range(values.shape[0]))
 
 

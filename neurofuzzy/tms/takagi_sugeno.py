@@ -422,8 +422,8 @@ class TakagiSugenoModel(nn.Module):
         return self.theta.numel() + (self.centres.numel() + self.log_sigma.numel() if self.n_rules > 1 else 0)
 
     def flops_per_step(self) -> int:
-        """Floating-point operations per vehicle of one :meth:`step` (x with its actuator columns), counted by hand from its operations the way :func:`neurofuzzy.tms.cost.count_flops` counts aten
-        operations: a pointwise operation (a multiply-add, a clamp, a transcendental function too) 1 per output
+        """Floating-point operations per vehicle of one :meth:`step` (x with its actuator columns), counted by hand
+        from its operations the way :func:`neurofuzzy.tms.cost.count_flops` counts aten operations: a pointwise operation (a multiply-add, a clamp, a transcendental function too) 1 per output
         element, a matrix product (n, k) @ (k, m) 2 k m per column (+ 1 per element for the add of ``addmm``), a
         reduction (prod, sum, softmax, cumsum, the extremes of the divergence check) 1 per input element; gathers,
         copies and the tables built from the weights (whatever the batch) count 0."""

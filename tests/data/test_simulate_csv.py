@@ -82,9 +82,8 @@ def test_run_config_writes_the_stages_four_splits(run_toml, stage_sets, tmp_path
         assert {k: v for k, v in a.info.items() if k not in timeless} == \
             {k: v for k, v in b.info.items() if k not in timeless}
         assert b.info["csv"]["closed_loop"] == [KINDS[k].law is not None for k in a.kinds]
-        plural = "s" if a.n_maneuvers != 1 else ""
-        assert line == (f"{name}: {a.n_maneuvers} maneuver{plural} × {a.n_vectors} vectors, 50 steps of 0.1 s -> "
-                        f"{out / name}")
+        assert line == f"{name}: {a.summary()} -> {out / name}"
+        assert f"× {a.n_vectors} parameter vectors, 50 steps of 0.1 s" in line
     assert [stage_sets[s].n_vectors for s in SPLITS] == [9, 3, 7, 7]
     assert stage_sets["train"].kinds == ("zigzag", "prbs") and stage_sets["test"].kinds == ("depth_heading",)
     data = ", ".join(f'{s} = "{(out / s).resolve()}"' for s in SPLITS)
@@ -111,8 +110,8 @@ def test_simulation_config_writes_its_maneuver_as_one_folder(tmp_path, capsys):
     assert main(["simulate", str(cfg), "--csv", str(tmp_path / "every"), "--quiet"]) == 0
     assert main(["simulate", str(cfg), "--csv", str(tmp_path / "tenth"), "--quiet", "--record-step", "0.1"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[-1].startswith(f"wrote {tmp_path / 'tenth'}: maneuver turn_dive, 1 maneuver × 9 vectors, "
-                                "10 steps of 0.1 s [")
+    assert lines[-1].startswith(f"wrote {tmp_path / 'tenth'}: maneuver turn_dive, 1 maneuver (turn_dive) × 9 "
+                                "parameter vectors, 10 steps of 0.1 s [")
     every, tenth = read_csv_dataset(tmp_path / "every"), read_csv_dataset(tmp_path / "tenth")
     assert sorted(os.listdir(tmp_path / "every")) == ["fuzzy.csv", "maneuvers.csv", "neurofuzzy.json", "trajectories",
                                                       "vectors.csv"]
