@@ -3,6 +3,7 @@
     python benchmarks/predictors.py out/run              # every candidate, B = 1, 33, 256, median of 3
     python benchmarks/predictors.py out/run --load       # the same with one core kept busy by another process
     python benchmarks/predictors.py out/run --quick      # 100 steps, 1 repeat (a smoke test)
+    python benchmarks/predictors.py out/run --rounds 3   # the whole comparison 3 times: medians and ranges
 
 For every candidate of the run (``summary.json``), its model is rebuilt from its checkpoint and wrapped as the run
 wraps the selected one (:class:`neurofuzzy.export.FuzzyPredictor` with the selected predictor's metadata), written
@@ -12,8 +13,10 @@ steps for B vehicles, after two warm-up calls, the median of ``--repeats`` calls
 
 The baseline, timed in this process on the same B vehicles (parameter vectors drawn from the fuzzy support), the
 same x(0) and the same commands (held over each Δτ): ``neurofuzzy.dynamics.simulate`` as a user calls it (its C
-kernel, RK4 at the run's simulation step, threads chosen by the work), and the same with ``threads=1``. Ratios are
-predictor ÷ simulator (default call) in the same run; < 1 means the predictor is cheaper.
+kernel, RK4 at the run's simulation step, threads chosen by the work), and the same with ``threads=1``, each
+``--repeats`` times before the predictors are timed and as many times after: the baseline is the median of all those
+calls (a shared machine's speed drifts over the minutes the predictors take). Ratios are predictor ÷ simulator
+(default call) in the same run; < 1 means the predictor is cheaper.
 
 Where the run wrote a compiled predictor (``summary.json`` ``predictor.compiled``: a selected physics-structured
 model without rules), it is timed the same way, loaded by its own standalone loader (``predictor_compiled_loader.py``)
@@ -177,6 +180,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run", type=Path, help="a run folder of `neurofuzzy run` (summary.json, checkpoints/, ...)")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=1, help="repeat the whole comparison (the simulator before and "
+                    "after the predictors): each figure the median over the rounds, each ratio the median of the "
+                    "rounds' own ratios, with their range")
     ap.add_argument("--quick", action="store_true", help="100 model steps, 1 repeat")
     ap.add_argument("--load", action="store_true", help="keep one core busy with another process")
     ap.add_argument("--json", type=Path, default=None, help="write the figures here")
@@ -201,18 +207,36 @@ def main(argv=None) -> int:
         spec = {"inputs": str(tmp / "inputs.pt"), "predictors": paths, "sizes": list(SIZES), "repeats": repeats,
                 "tube": selected, "result": str(tmp / "result.json"), "compiled": compiled}
         (tmp / "spec.json").write_text(json.dumps(spec))
-        sim = {}
-        for b in SIZES:
-            sim[b] = {"default": timed(_simulator(a.run, x0, u, p[:b], names, dt, None), repeats)[0],
-                      "threads=1": timed(_simulator(a.run, x0, u, p[:b], names, dt, 1), repeats)[0]}
-            print(f"simulator B={b}: default {sim[b]['default'] * 1e3:.2f} ms, threads=1 "
-                  f"{sim[b]['threads=1'] * 1e3:.2f} ms", flush=True)
-        done = subprocess.run([sys.executable, "-c", _TIMER, str(tmp / "spec.json")], cwd=tmp, text=True,
-                              env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ""})
-        if done.returncode:
-            print("the timing process failed", file=sys.stderr)
-            return 1
-        pred = json.loads((tmp / "result.json").read_text())
+        rounds = []  # (the simulator's medians, the predictors' times) of each round
+        for r in range(1, a.rounds + 1):
+            samples = {b: {"default": [], "threads=1": []} for b in SIZES}
+
+            def time_simulator(when: str) -> None:
+                for b in SIZES:
+                    for key, threads in (("default", None), ("threads=1", 1)):
+                        samples[b][key] += timed(_simulator(a.run, x0, u, p[:b], names, dt, threads), repeats)[1]
+                    print(f"round {r}, simulator B={b} ({when}): default "
+                          f"{statistics.median(samples[b]['default']) * 1e3:.2f} ms, threads=1 "
+                          f"{statistics.median(samples[b]['threads=1']) * 1e3:.2f} ms (the round's samples so far)",
+                          flush=True)
+
+            time_simulator("before the predictors")
+            done = subprocess.run([sys.executable, "-c", _TIMER, str(tmp / "spec.json")], cwd=tmp, text=True,
+                                  env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": ""})
+            if done.returncode:
+                print("the timing process failed", file=sys.stderr)
+                return 1
+            time_simulator("after them")
+            # the round's baseline: the median of its samples before and after (a machine's speed drifts)
+            rounds.append(({b: {k: statistics.median(v) for k, v in samples[b].items()} for b in SIZES},
+                           json.loads((tmp / "result.json").read_text())))
+        sim = {b: {k: statistics.median(rd[0][b][k] for rd in rounds) for k in ("default", "threads=1")}
+               for b in SIZES}
+        pred = {name: {key: statistics.median(rd[1][name][key] for rd in rounds) for key in row}
+                for name, row in rounds[0][1].items()}
+        # each round's ratio against that round's own baseline, then their median and range over the rounds
+        ratio = {name: {b: [rd[1][name][str(b)] / rd[0][b]["default"] for rd in rounds] for b in SIZES}
+                 for name in pred}
         # the α-tube's vehicles simulated directly: the 2^n_p corners of the support and the nominal
         corners = _alpha_points(a.run)
         tube_sim = timed(_simulator(a.run, x0, u, corners, names, dt, None), repeats)[0]
@@ -220,7 +244,8 @@ def main(argv=None) -> int:
     rows = []
     for name, row in pred.items():
         r = {"candidate": name, **{f"ms_b{b}": row[str(b)] * 1e3 for b in SIZES},
-             **{f"ratio_b{b}": row[str(b)] / sim[b]["default"] for b in SIZES}}
+             **{f"ratio_b{b}": statistics.median(ratio[name][b]) for b in SIZES},
+             **{f"ratio_range_b{b}": [min(ratio[name][b]), max(ratio[name][b])] for b in SIZES}}
         rows.append(r)
     print(f"\n{load_line()}")
     print("| candidate | " + " | ".join(f"B = {b}: ms (÷ simulator)" for b in SIZES) + " |")
@@ -228,8 +253,10 @@ def main(argv=None) -> int:
     print("| simulator, default call | " + " | ".join(f"{sim[b]['default'] * 1e3:.1f}" for b in SIZES) + " |")
     print("| simulator, threads=1 | " + " | ".join(f"{sim[b]['threads=1'] * 1e3:.1f}" for b in SIZES) + " |")
     for r in rows:
+        spread = (lambda b: f", {r[f'ratio_range_b{b}'][0]:.3g}-{r[f'ratio_range_b{b}'][1]:.3g}") if a.rounds > 1 \
+            else (lambda b: "")
         print(f"| {r['candidate']}{' (selected)' if r['candidate'] == selected else ''} | "
-              + " | ".join(f"{r[f'ms_b{b}']:.1f} ({r[f'ratio_b{b}']:.3g}×)" for b in SIZES) + " |")
+              + " | ".join(f"{r[f'ms_b{b}']:.1f} ({r[f'ratio_b{b}']:.3g}×{spread(b)})" for b in SIZES) + " |")
         extra = pred[r["candidate"]]
         if f"{SIZES[0]}_default_threads" in extra:
             print("| the same, the loader's default threads | " + " | ".join(

@@ -31,14 +31,18 @@ The rest is known structure, exact:
 **Cost.** A rollout runs in three passes. (1) What does not depend on the vehicle's motion, for all steps at
 once: the actuators' lags (a loop of one multiply-add a step), ā, and every product of the actuators and p̄ that a
 word holds (one column each: u²ā_s is then u · u · [ā_s]). (2) The loop over what feeds back, [φ, θ, ν]: every
-word left (and the premises' z_j, z_j², and the rates T(φ, θ)ν(τ) of the midpoint's predictor) is a product of at
-most four columns of one vector, gathered and multiplied at once; one matrix product gives the rules' consequents,
+word left (and the premises' z_j, z_j², and the rates T(φ, θ)ν(τ) of the midpoint's predictor, through a column
+tan θ) is a product of at most three columns of one vector, gathered and multiplied at once (padded with the
+column 1; from 64 vehicles on, without the padding, factor by factor in place: half the rows gathered, a few more
+operations); one matrix product gives the rules' consequents,
 their logits and the predictor; a parameter that multiplies every word (z_g) is not a word of its own but a
 second block of the consequents' rows, scaled by p̄_i (``_build_rollout_tables``); one more
 gather-product-matmul gives the midpoint's rates of φ and θ, of ψ, and the velocity in the level frame
 R_y(θ_½) R_x(φ_½) ν̄. (3) x, y, z and ψ, which no word reads, for all steps at once: ψ's increments summed in
 step order, ψ_½, and the position's increments R_z(ψ_½) (R_y R_x ν̄) Δτ summed in step order. The loop's state is
-feature-major (state, batch), so that every gather copies whole rows, and the tables are built once a call.
+feature-major ((φ, θ) and ν apart, each (state, batch) and contiguous from the first step on: a TorchScript loop
+whose carried tensors change their strides after the first step ran ~10 % slower), so that every gather copies
+whole rows, and the tables are built once a call.
 ``step`` is a rollout of one step. :meth:`TakagiSugenoModel.flops_per_step` counts the floating-point operations
 of one vehicle-step by hand.
 
@@ -64,11 +68,12 @@ __all__ = ["TakagiSugenoConfig", "TakagiSugenoModel", "FEATURE_SETS", "P_CARRIER
 
 _N_VEHICLE, _N_STATE, _N_CONTROLS, _FACTORS = 12, 15, 3, 4
 
-# The columns of the vector every word is a product of: [1, p̄ (param), x[3:15], ā, |ν|, |ā|, sin, cos, sec of φ and θ,
+# The columns of the vector every word is a product of: [1, p̄ (param), x[3:15], ā, |ν|, |ā|, sin, cos, tan of φ and θ,
 # the cross flow]
 _STATE_COLUMNS = ("phi", "theta", "psi", "u", "v", "w", "p", "q", "r", "a_r", "a_s", "a_n")
 _TAIL_COLUMNS = (("m_r", "m_s", "m_n") + ("|u|", "|v|", "|w|", "|p|", "|q|", "|r|") + ("|m_r|", "|m_s|", "|m_n|")
-                 + ("sin phi", "sin theta", "cos phi", "cos theta", "sec phi", "sec theta") + ("Y_cf", "N_cf"))
+                 + ("sin phi", "sin theta", "cos phi", "cos theta", "tan phi", "tan theta") + ("Y_cf", "N_cf"))
+_GROUPED_BATCH = 64  # from this batch on, the loop's words are multiplied without padding (_grouped_products)
 _STRIPS = 21  # the hull's cross-flow strips, x_k = ξ_k L, ξ_k = −1/2 + k/20 (as the simulator's strip theory)
 _PREMISE_COLUMN = {"actual_delta_r": "a_r", "actual_delta_s": "a_s", "actual_n": "a_n"}
 
@@ -100,21 +105,20 @@ P_CARRIERS: Dict[str, Any] = {
 _DEFAULT_CARRIERS: Tuple[Word, ...] = (("sin theta",), ("u", "|u|"), ("u", "u", "m_r"), ("u", "u", "m_s"),
                                        ("m_n", "|m_n|"), ("u", "r"), ("u", "q"))
 
-# T(φ, θ) ν(τ), the predictor's angle rates, as words of the first vector: (row, coefficient, word)
+# the rates of φ and θ of T(φ, θ) ν(τ) (the midpoint's predictor) as words of the first vector: (row, coefficient,
+# word). tan θ = sin θ / cos θ is a column, so that no word of the loop has more than three factors
 _RATE_TERMS: Tuple[Tuple[int, float, Word], ...] = (
-    (0, 1.0, ("p",)), (0, 1.0, ("sin phi", "sin theta", "sec theta", "q")),
-    (0, 1.0, ("cos phi", "sin theta", "sec theta", "r")),
+    (0, 1.0, ("p",)), (0, 1.0, ("sin phi", "tan theta", "q")), (0, 1.0, ("cos phi", "tan theta", "r")),
     (1, 1.0, ("cos phi", "q")), (1, -1.0, ("sin phi", "r")),
-    (2, 1.0, ("sin phi", "sec theta", "q")), (2, 1.0, ("cos phi", "sec theta", "r")),
 )
 
-# The rollout's loop carries only what feeds back, [φ, θ, ν] (8, batch). The actuators follow their lags whatever the
-# vehicle does, so they (and every product of theirs or of p̄ alone) are computed for all steps before the loop; x, y,
-# z and ψ enter no word, so their kinematics is integrated after it, for all steps at once.
+# The rollout's loop carries only what feeds back, (φ, θ) (2, batch) and ν (6, batch). The actuators follow their
+# lags whatever the vehicle does, so they (and every product of theirs or of p̄ alone) are computed for all steps
+# before the loop; x, y, z and ψ enter no word, so their kinematics is integrated after it, for all steps at once.
 _EXO_FACTORS = ("a_r", "a_s", "a_n", "m_r", "m_s", "m_n", "|m_r|", "|m_s|", "|m_n|")  # after [1, p̄]: per step
 _LOOP_STATE = ("phi", "theta", "u", "v", "w", "p", "q", "r")
-_LOOP_TAIL = ("|u|", "|v|", "|w|", "|p|", "|q|", "|r|", "sin phi", "sin theta", "cos phi", "cos theta", "sec phi",
-              "sec theta", "Y_cf", "N_cf")
+_LOOP_TAIL = ("|u|", "|v|", "|w|", "|p|", "|q|", "|r|", "sin phi", "sin theta", "cos phi", "cos theta", "tan phi",
+              "tan theta", "Y_cf", "N_cf")
 # The midpoint's kinematics as 15 products of [1, ν̄, sin, cos, sec of (φ, θ)_½] (row, coefficient, word): the rates
 # of φ and θ (rows 0, 1: T(φ, θ) ν̄), of ψ (row 2), and the velocity in the level frame R_y(θ) R_x(φ) (u, v, w)
 # (rows 3-5), which R_z(ψ_½) turns into ẋ, ẏ, ż after the loop
@@ -235,6 +239,22 @@ def _products(cols: torch.Tensor, index: torch.Tensor, n: int, factors: int = _F
     return out
 
 
+def _grouped_products(cols: torch.Tensor, index: torch.Tensor, prefix: List[int]) -> torch.Tensor:
+    """:func:`_products` without the padding, at inference: (n, batch) with n = prefix[0], from the rows ``index``
+    of ``cols`` (rows, batch) gathered as every word's first factor, then the second factors of the prefix[1] words
+    that have one, ...; the words multiplied in place, factor by factor (the same products in the same order as
+    ``prod`` over the padded factors: the padding is the exact 1). Gathers half the rows of the padded form where
+    most words have one or two factors, for a few more operations: worth it for large batches."""
+    g = cols.index_select(0, index)
+    n = prefix[0]
+    words = g[:n]
+    start = n
+    for k in range(1, len(prefix)):
+        words[:prefix[k]].mul_(g[start:start + prefix[k]])
+        start += prefix[k]
+    return words
+
+
 class TakagiSugenoModel(nn.Module):
     """First-order TSK one-step model of the controlled vehicle with exact actuators and kinematics (see the
     module docstring). Learned: ``theta`` (regressors, rules, 6) in normalised units, and for C > 1 the premises'
@@ -263,7 +283,9 @@ class TakagiSugenoModel(nn.Module):
     half_factors: Final[int]
     n_half: Final[int]
     cross_flow: Final[bool]
+    grouped_batch: Final[int]
     row_split: List[int]
+    loop_prefix: List[int]
 
     def __init__(self, config: TakagiSugenoConfig, *, dtype: Optional[torch.dtype] = None, device: Any = None
                  ) -> None:
@@ -273,6 +295,7 @@ class TakagiSugenoModel(nn.Module):
         kw = {"dtype": dtype, "device": device}
         self.n_states, self.n_controls, self.n_params = _N_STATE, _N_CONTROLS, config.n_params
         self.n_rules, self.dt = int(config.n_rules), float(config.dt)
+        self.grouped_batch = _GROUPED_BATCH
         self.actuators = ActuatorLags(config.vehicle, config.param_names, dtype=dtype)
         columns = ["1"] + [f"P:{n}" for n in config.param_names] + list(_STATE_COLUMNS) + list(_TAIL_COLUMNS)
         premise = [_PREMISE_COLUMN.get(s, s) for s in config.premise_states]
@@ -297,10 +320,10 @@ class TakagiSugenoModel(nn.Module):
         length = float(Vehicle.from_dict(config.vehicle)["L"])
         self.register_buffer("strip_in", torch.stack([torch.ones_like(xi), length * xi], 1), **fixed)  # (strips, 2)
         self.register_buffer("strip_out", torch.stack([torch.ones_like(xi), xi]) / _STRIPS, **fixed)  # (2, strips)
-        rates = torch.zeros(len(words), 3, **kw)
+        rates = torch.zeros(len(words), 2, **kw)
         for row, coef, w in _RATE_TERMS:
             rates[words.index(w), row] += coef
-        self.register_buffer("rate_matrix", rates, **fixed)  # (words, 3): the predictor's T(φ, θ) ν(τ)
+        self.register_buffer("rate_matrix", rates, **fixed)  # (words, 2): the predictor's rates of φ and θ
         index = lambda ws: torch.tensor([words.index(w) for w in ws], dtype=torch.long, device=device)  # noqa: E731
         self.register_buffer("regressor_rows", index(regressors), **fixed)
         self.register_buffer("premise_rows", index([(z,) for z in premise]), **fixed)
@@ -333,7 +356,7 @@ class TakagiSugenoModel(nn.Module):
           own, the block's product scaled by p̄_i (one multiply-add of 6 C rows instead of a product per word);
         - its exogenous factors (p̄, the actuators, their means): one precomputed column, constant over the rollout
           (``K:``, products of p̄ alone) or one per step (``V:``, computed for all steps before the loop);
-        - its state factors (of [φ, θ, ν], |ν|, sin, cos, sec of (φ, θ), the cross flow): multiplied in the loop.
+        - its state factors (of [φ, θ, ν], |ν|, sin, cos, tan of (φ, θ), the cross flow): multiplied in the loop.
 
         The loop's word is the exogenous column times the state factors; equal ones (as sets) are one word."""
         device = kw["device"]
@@ -374,6 +397,10 @@ class TakagiSugenoModel(nn.Module):
                 keys.append(key)
                 loop_words.append(lw)
             placed.append((b, keys.index(key)))
+        # the words with most factors first, so that those with at least k factors are a prefix for every k
+        order = sorted(range(len(loop_words)), key=lambda j: -len(loop_words[j]))
+        loop_words = [loop_words[j] for j in order]
+        placed = [(b, order.index(j)) for b, j in placed]
         loop_columns = (["1"] + ["K:" + "*".join(e) for e in const_mono[1:]] + ["V:" + "*".join(e) for e in vary_mono]
                         + list(_LOOP_STATE) + list(_LOOP_TAIL))
         self.loop_words, self.loop_columns, self.block_params = loop_words, loop_columns, blocks
@@ -388,6 +415,13 @@ class TakagiSugenoModel(nn.Module):
         self.register_buffer("vary_gather", longs(_gather_index(vary_mono, ["1"] + p_cols + list(_EXO_FACTORS),
                                                                 self.vary_factors)), **fixed)
         self.register_buffer("loop_gather", longs(_gather_index(loop_words, loop_columns, self.loop_factors)),
+                             **fixed)
+        # the same factors without the padding: every word's first factor, then the second factor of those that
+        # have one, ... (:func:`_grouped_products`)
+        self.loop_prefix = [sum(len(w) >= k for w in loop_words) for k in range(1, self.loop_factors + 1)]
+        where = {col: i for i, col in enumerate(loop_columns)}
+        self.register_buffer("loop_gather_grouped", longs([where[w[k]] for k in range(self.loop_factors)
+                                                           for w in loop_words if len(w) > k]),
                              **fixed)
         self.register_buffer("loop_target", longs([b * len(loop_words) + j for b, j in placed]), **fixed)
         self.register_buffer("loop_word", longs([j for _, j in placed]), **fixed)
@@ -452,8 +486,8 @@ class TakagiSugenoModel(nn.Module):
     # --- the tables the step reads (built once per rollout) --------------------------------------------------
     @torch.jit.export
     def step_matrix(self) -> torch.Tensor:
-        """(words, out): the words' map to [the rules' logits (C > 1 only), their Δν (C · 6), the predictor's angle
-        rates (3)], with the normalisations, m_Δ and s_Δ folded in."""
+        """(words, out): the words' map to [the rules' logits (C > 1 only), their Δν (C · 6), the predictor's rates
+        of φ and θ (2)], with the normalisations, m_Δ and s_Δ folded in."""
         k, c = self.n_words, self.n_rules
         dtype, device = self.theta.dtype, self.theta.device
         # consequents in physical units: Δν_c = m_Δ + s_Δ ⊙ Θ_cᵀ (f − m_f)/s_f
@@ -481,7 +515,7 @@ class TakagiSugenoModel(nn.Module):
         """(rows, loop words): :meth:`step_matrix` on the rollout's words (:meth:`_build_rollout_tables`), rows
         [Δν of the rules (C · 6) for each block, the logits (C > 1 only), the predictor's rates of φ and θ (2)]."""
         c, n, nb = self.n_rules, self.n_loop, self.n_blocks
-        sm = self.step_matrix()  # (words, out): [logits (C > 1), Δν (C · 6), rates (3)]
+        sm = self.step_matrix()  # (words, out): [logits (C > 1), Δν (C · 6), rates (2)]
         lo = c if c > 1 else 0
         dnu = torch.zeros((1 + nb) * n, 6 * c, dtype=sm.dtype, device=sm.device)
         dnu = dnu.index_add(0, self.loop_target, sm[:, lo:lo + 6 * c]).view(1 + nb, n, 6 * c)
@@ -534,7 +568,8 @@ class TakagiSugenoModel(nn.Module):
         c = torch.cos(ang)
         f = torch.mm(self.strip_in, x[7:12:4])  # (strips, batch): the cross flow v + x_k r along the hull
         cf = torch.mm(self.strip_out, f * f.abs())  # (2, batch): mean of |f| f and of ξ |f| f
-        return torch.cat([head, x[3:15], am, x[6:12].abs(), am.abs(), torch.sin(ang), c, torch.reciprocal(c), cf], 0)
+        s = torch.sin(ang)
+        return torch.cat([head, x[3:15], am, x[6:12].abs(), am.abs(), s, c, s / c, cf], 0)
 
     def _words(self, cols: torch.Tensor) -> torch.Tensor:
         """(words, batch): each word the product of its four gathered columns."""
@@ -583,33 +618,51 @@ class TakagiSugenoModel(nn.Module):
         a_next = torch.addcmul(s * (1.0 - decay), decay, a)
         am = torch.addcmul(s, a - s, self.actuators.mean_factor(p, dt).t())
         exo = _products(torch.cat([head, a, am, am.abs()], 0), self.vary_gather, self.n_vary, self.vary_factors)
-        y = torch.cat([x[3:5], x[6:12]], 0)
-        y_next, kept = self._advance(y, const, exo, scale, self._tables(), self.increment_low.unsqueeze(1),
-                                     self.increment_high.unsqueeze(1))
+        ang, nu = x[3:5], x[6:12]
+        ang_next, nu_next, kept = self._advance(ang, nu, const, exo, scale, self._tables(), const[:1],
+                                                self.increment_low.unsqueeze(1), self.increment_high.unsqueeze(1),
+                                                self._grouped(x.shape[1], x, u, p))
         psi = x[5:6]
-        psi_half = torch.add(psi, (torch.sin(y[0:1]) * y[6:7] + torch.cos(y[0:1]) * y[7:8]) / torch.cos(y[1:2]),
+        psi_half = torch.add(psi, (torch.sin(ang[0:1]) * nu[4:5] + torch.cos(ang[0:1]) * nu[5:6]) / torch.cos(ang[1:2]),
                              alpha=0.5 * dt)
         sp, cp = torch.sin(psi_half), torch.cos(psi_half)
         fx, fy, fz = kept[1:2], kept[2:3], kept[3:4]
         pos = x[:3] + torch.cat([cp * fx - sp * fy, sp * fx + cp * fy, fz], 0)
-        return torch.cat([pos, y_next[:2], psi + kept[0:1], y_next[2:], a_next], 0).t()
+        return torch.cat([pos, ang_next, psi + kept[0:1], nu_next, a_next], 0).t()
 
-    def _advance(self, y: torch.Tensor, const: torch.Tensor, exo: torch.Tensor, scale: List[torch.Tensor],
-                 matrix: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor]:
-        """One step of the loop over what feeds back: y = [φ, θ, ν] (8, batch), the constant and this step's
-        exogenous columns, each block's p̄_i, the loop's matrix, the increment box (6, 1) -> (y(τ+1),
-        Δτ [ψ̇, the level frame's velocity] at the midpoint (4, batch))."""
-        c, nb, dt, b = self.n_rules, self.n_blocks, self.dt, y.shape[1]
-        ang, nu = y.split([2, 6])
-        cos = torch.cos(ang)
+    def _grouped(self, b: int, x0: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> bool:
+        """Whether the loop's words may be multiplied in place without padding (:func:`_grouped_products`): a
+        batch of at least ``_GROUPED_BATCH`` vehicles, no gradient wanted, not traced into a program."""
+        if not torch.jit.is_scripting():
+            if torch.compiler.is_compiling():
+                return False
+        if b < self.grouped_batch:
+            return False
+        if not torch.is_grad_enabled():
+            return True
+        return not (self.theta.requires_grad or self.centres.requires_grad or self.log_sigma.requires_grad
+                    or x0.requires_grad or u.requires_grad or p.requires_grad)
+
+    def _advance(self, ang: torch.Tensor, nu: torch.Tensor, const: torch.Tensor, exo: torch.Tensor,
+                 scale: List[torch.Tensor], matrix: torch.Tensor, one: torch.Tensor, low: torch.Tensor,
+                 high: torch.Tensor, grouped: bool) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One step of the loop over what feeds back: (φ, θ) (2, batch) and ν (6, batch), the constant and this
+        step's exogenous columns, each block's p̄_i, the loop's matrix, ones (1, batch), the increment box (6, 1)
+        -> ((φ, θ)(τ+1), ν(τ+1), Δτ [ψ̇, the level frame's velocity] at the midpoint (4, batch)). The two parts of
+        the state are kept apart: joining and splitting them would cost two operations a step."""
+        c, nb, dt, b = self.n_rules, self.n_blocks, self.dt, nu.shape[1]
+        sin, cos = torch.sin(ang), torch.cos(ang)
         if self.cross_flow:
-            f = torch.mm(self.strip_in, y[3:8:4])  # (strips, batch): the cross flow v + x_k r along the hull
+            f = torch.mm(self.strip_in, nu[1:6:4])  # (strips, batch): the cross flow v + x_k r along the hull
             cf = torch.mm(self.strip_out, f * f.abs())  # (2, batch): mean of |f| f and of ξ |f| f
-            cols = torch.cat([const, exo, y, nu.abs(), torch.sin(ang), cos, torch.reciprocal(cos), cf], 0)
+            cols = torch.cat([const, exo, ang, nu, nu.abs(), sin, cos, sin / cos, cf], 0)
         else:  # the same columns without the last two, which no word reads
-            cols = torch.cat([const, exo, y, nu.abs(), torch.sin(ang), cos, torch.reciprocal(cos)], 0)
-        out = torch.mm(matrix, _products(cols, self.loop_gather, self.n_loop, self.loop_factors)).split(
-            self.row_split)
+            cols = torch.cat([const, exo, ang, nu, nu.abs(), sin, cos, sin / cos], 0)
+        if grouped:
+            words = _grouped_products(cols, self.loop_gather_grouped, self.loop_prefix)
+        else:
+            words = _products(cols, self.loop_gather, self.n_loop, self.loop_factors)
+        out = torch.mm(matrix, words).split(self.row_split)
         dnu = out[0]
         for j in range(nb):
             dnu = torch.addcmul(dnu, out[j + 1], scale[j])
@@ -620,10 +673,9 @@ class TakagiSugenoModel(nn.Module):
         ang_half = torch.add(ang, out[-1], alpha=0.5 * dt)  # φ, θ at the midpoint
         cos = torch.cos(ang_half)
         nu_mean = torch.add(nu, dnu, alpha=0.5)
-        half = torch.cat([const[:1], nu_mean, torch.sin(ang_half), cos, torch.reciprocal(cos)], 0)
+        half = torch.cat([one, nu_mean, torch.sin(ang_half), cos, torch.reciprocal(cos)], 0)
         terms = _products(half, self.half_gather, self.n_half, self.half_factors)
-        y_next = torch.cat([torch.addmm(ang, self.rate_half, terms, alpha=dt), nu + dnu], 0)
-        return y_next, torch.mm(self.kept_half, terms)
+        return torch.addmm(ang, self.rate_half, terms, alpha=dt), nu + dnu, torch.mm(self.kept_half, terms)
 
     @torch.jit.export
     def step(self, x: torch.Tensor, u: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
@@ -659,9 +711,12 @@ class TakagiSugenoModel(nn.Module):
         am = torch.addcmul(s, act[:-1] - s, self.actuators.mean_factor(p, dt).t())  # ā (time, control, batch)
         matrix = self._tables()
         low, high = self.increment_low.unsqueeze(1), self.increment_high.unsqueeze(1)
-        y = torch.cat([x[3:5], x[6:12]], 0)  # [φ, θ, ν] (8, batch)
-        ys = [y]
+        # what feeds back: (φ, θ) (2, batch), ν (6, batch), contiguous as every step's (the loop's types stay the same)
+        ang, nu = x[3:5].contiguous(), x[6:12].contiguous()
+        angs, nus = [ang], [nu]
         kept: List[torch.Tensor] = []
+        one = const[:1]
+        grouped = self._grouped(b, x0, u, p)
         chunk = max(1, 16384 // b)  # steps whose exogenous columns are made at once (a temporary of ~1 MB)
         for start in range(0, n, chunk):
             k = min(chunk, n - start)
@@ -670,21 +725,22 @@ class TakagiSugenoModel(nn.Module):
                              1)
             vary = _products(base, self.vary_gather, self.n_vary, self.vary_factors)  # (k, vary, batch)
             for exo in vary.unbind(0):
-                y, rest_k = self._advance(y, const, exo, scale, matrix, low, high)
-                ys.append(y)
+                ang, nu, rest_k = self._advance(ang, nu, const, exo, scale, matrix, one, low, high, grouped)
+                angs.append(ang)
+                nus.append(nu)
                 kept.append(rest_k)  # Δτ [ψ̇, the level frame's velocity] at the midpoint
-        ys_all = torch.stack(ys, 1)  # (8, time + 1, batch)
+        angs_all, nus_all = torch.stack(angs, 1), torch.stack(nus, 1)  # (2 and 6, time + 1, batch)
         rest = torch.stack(kept, 1)  # (4, time, batch)
         # ψ(τ+1) = ψ + Δτ ψ̇(η_½, ν̄), summed in step order; its predictor ψ_½ = ψ + (Δτ/2) ψ̇(η, ν(τ))
         psi = torch.cumsum(torch.cat([x[5:6].unsqueeze(1), rest[:1]], 1), 1)  # (1, time + 1, batch)
-        phi, theta, q, r = ys_all[0, :-1], ys_all[1, :-1], ys_all[6, :-1], ys_all[7, :-1]
+        phi, theta, q, r = angs_all[0, :-1], angs_all[1, :-1], nus_all[4, :-1], nus_all[5, :-1]
         psi_half = torch.add(psi[0, :-1], (torch.sin(phi) * q + torch.cos(phi) * r) / torch.cos(theta),
                              alpha=0.5 * dt)
         sp, cp = torch.sin(psi_half), torch.cos(psi_half)
         fx, fy, fz = rest[1], rest[2], rest[3]  # Δτ R_y(θ_½) R_x(φ_½) ν̄, turned by R_z(ψ_½)
         dpos = torch.stack([cp * fx - sp * fy, sp * fx + cp * fy, fz], 0)
         pos = torch.cumsum(torch.cat([x[:3].unsqueeze(1), dpos], 1), 1)  # (3, time + 1, batch)
-        xs = torch.cat([pos, ys_all[:2], psi, ys_all[2:], act.permute(1, 0, 2)], 0)  # (15, time + 1, batch)
+        xs = torch.cat([pos, angs_all, psi, nus_all, act.permute(1, 0, 2)], 0)  # (15, time + 1, batch)
         return xs.permute(2, 1, 0)  # (batch, time + 1, 15)
 
     @torch.jit.export

@@ -216,6 +216,28 @@ def test_step_is_the_rollout_of_one_step_and_inference_reads_a_fresh_cached_matr
     assert model.theta.grad is not None and bool(model.theta.grad.abs().max() > 0)
 
 
+@pytest.mark.parametrize("n_rules,features", [(1, "physical"), (3, "physical"), (2, "linear")])
+def test_a_large_batch_multiplies_the_words_without_padding_to_the_same_bits(n_rules, features):
+    """From ``grouped_batch`` vehicles on, inference multiplies the loop's words factor by factor in place instead
+    of a product over padded factors: the same bits as the padded form (what a gradient or a small batch runs),
+    eager and scripted, in ``rollout`` and in ``step``; the words of the loop have at most three factors."""
+    model = _trained(n_rules=n_rules, seed=31, features=features).eval()
+    assert model.loop_factors == 3 and model.loop_prefix[0] == model.n_loop
+    b = model.grouped_batch + 5
+    g = torch.Generator().manual_seed(32)
+    x0, u, p = _states(b, g), _commands(b, 40, g), _params(b, g)
+    padded = model.rollout(x0, u, p.clone().requires_grad_()).detach()  # a gradient wanted: the padded form
+    with torch.no_grad():
+        assert model._grouped(b, x0, u, p) and not model._grouped(b - 6, x0, u, p)
+        grouped = model.rollout(x0, u, p)
+        assert _nan_equal(grouped, padded) and bool(grouped.isfinite().all())
+        with quiet_jit():
+            scripted = torch.jit.script(model)
+        assert _nan_equal(scripted.rollout(x0, u, p), padded)
+        x = model.initial_state(x0, u[:, 0], p)
+        assert _nan_equal(model.step(x, u[:, 0], p), padded[:, 1])
+
+
 def test_predictor_files_of_a_takagi_sugeno_model(tmp_path):
     """The run's predictor of a Takagi–Sugeno model: ``.ts`` (reading the scripted cache) and ``.pt2`` (one step,
     the divergence mark without a data-dependent branch) loaded without neurofuzzy equal the eager predictor."""
