@@ -13,9 +13,9 @@ steps for B vehicles, after two warm-up calls, the median of ``--repeats`` calls
 
 The baseline, timed in this process on the same B vehicles (parameter vectors drawn from the fuzzy support), the
 same x(0) and the same commands (held over each Δτ): ``neurofuzzy.dynamics.simulate`` as a user calls it (its C
-kernel, RK4 at the run's simulation step, threads chosen by the work), and the same with ``threads=1``, each
-``--repeats`` times before the predictors are timed and as many times after: the baseline is the median of all those
-calls (a shared machine's speed drifts over the minutes the predictors take). Ratios are predictor ÷ simulator
+kernel, RK4 at the run's simulation step, threads chosen by the work), and the same with ``threads=1``, in each
+round ``--repeats`` times before the predictors are timed and as many times after: a round's baseline is the median
+of its calls (a shared machine's speed drifts over the minutes the predictors take). Ratios are predictor ÷ simulator
 (default call) in the same run; < 1 means the predictor is cheaper.
 
 Where the run wrote a compiled predictor (``summary.json`` ``predictor.compiled``: a selected physics-structured

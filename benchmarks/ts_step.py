@@ -6,7 +6,8 @@
 For each Takagi–Sugeno candidate of the run (``summary.json``), its model is rebuilt from its checkpoint, put in
 eval mode and scripted (as its exported predictor runs it), on one torch thread. For each B: the median of
 ``--repeats`` 600-step rollouts after two warm-up calls (μs per model step and per vehicle-step), then one rollout
-under ``torch.profiler``: the aten operations per step and the ``--top`` of them by self time per step (the
+under ``torch.profiler``: the aten operations dispatched per step (not counting those an operation calls
+inside itself) and the ``--top`` operations by self time per step (the
 profiler's own overhead inflates these; read them as shares). The floor, measured in the same process: a scripted
 loop of as many ``torch.add`` calls per step as the rollout makes aten calls, on an (8, B) tensor, what the
 operations would cost if each did almost no arithmetic.
@@ -68,8 +69,10 @@ def profile(scripted, b: int, repeats: int, top: int) -> dict:
         with torch.profiler.profile() as prof:
             scripted.rollout(x0, u, p)
     events = [e for e in prof.key_averages() if e.key.startswith("aten::")]
-    # the operations the interpreter dispatches (aten calls made inside another aten call are not counted)
-    calls = sum(e.count for e in events if e.cpu_time_total > 0 and not e.key.startswith("aten::as_strided"))
+    # the operations the interpreter dispatches: aten calls whose parent is not another aten call (the allocations,
+    # views and copies an operation makes inside itself are not counted)
+    calls = sum(1 for e in prof.events() if e.name.startswith("aten::")
+                and (e.cpu_parent is None or not e.cpu_parent.name.startswith("aten::")))
     ops_per_step = max(1, round(calls / STEPS))
     floor_ms = _median_ms(lambda: _floor_loop(torch.rand(8, b, dtype=F64), STEPS, ops_per_step), repeats)
     ranked = sorted(events, key=lambda e: e.self_cpu_time_total, reverse=True)[:top]

@@ -33,15 +33,15 @@ once: the actuators' lags (a loop of one multiply-add a step), ā, and every pro
 word holds (one column each: u²ā_s is then u · u · [ā_s]). (2) The loop over what feeds back, [φ, θ, ν]: every
 word left (and the premises' z_j, z_j², and the rates T(φ, θ)ν(τ) of the midpoint's predictor, through a column
 tan θ) is a product of at most three columns of one vector, gathered and multiplied at once (padded with the
-column 1; from 64 vehicles on, without the padding, factor by factor in place: half the rows gathered, a few more
-operations); one matrix product gives the rules' consequents,
+column 1; from 64 vehicles on, without the padding, factor by factor in place: 121 rows gathered instead of 198
+for the physical words, a few more operations); one matrix product gives the rules' consequents,
 their logits and the predictor; a parameter that multiplies every word (z_g) is not a word of its own but a
 second block of the consequents' rows, scaled by p̄_i (``_build_rollout_tables``); one more
 gather-product-matmul gives the midpoint's rates of φ and θ, of ψ, and the velocity in the level frame
 R_y(θ_½) R_x(φ_½) ν̄. (3) x, y, z and ψ, which no word reads, for all steps at once: ψ's increments summed in
 step order, ψ_½, and the position's increments R_z(ψ_½) (R_y R_x ν̄) Δτ summed in step order. The loop's state is
 feature-major ((φ, θ) and ν apart, each (state, batch) and contiguous from the first step on: a TorchScript loop
-whose carried tensors change their strides after the first step ran ~10 % slower), so that every gather copies
+whose carried tensors change their strides after the first step ran 16-22 % slower at B = 33), so that every gather copies
 whole rows, and the tables are built once a call.
 ``step`` is a rollout of one step. :meth:`TakagiSugenoModel.flops_per_step` counts the floating-point operations
 of one vehicle-step by hand.
@@ -243,8 +243,8 @@ def _grouped_products(cols: torch.Tensor, index: torch.Tensor, prefix: List[int]
     """:func:`_products` without the padding, at inference: (n, batch) with n = prefix[0], from the rows ``index``
     of ``cols`` (rows, batch) gathered as every word's first factor, then the second factors of the prefix[1] words
     that have one, ...; the words multiplied in place, factor by factor (the same products in the same order as
-    ``prod`` over the padded factors: the padding is the exact 1). Gathers half the rows of the padded form where
-    most words have one or two factors, for a few more operations: worth it for large batches."""
+    ``prod`` over the padded factors: the padding is the exact 1). Gathers fewer rows than the padded form (121
+    instead of 198 for the physical words), for a few more operations: worth it for large batches."""
     g = cols.index_select(0, index)
     n = prefix[0]
     words = g[:n]
@@ -468,7 +468,7 @@ class TakagiSugenoModel(nn.Module):
         flops = 2 * n_p + 3 * 3 + 3 + 6 * 3 + 3 + self.const_factors * self.n_const
         # per step before the loop: saturation, the pull (1 − e^{−Δτ/T}) s, the lag, ā, |ā|, the exogenous columns
         flops += 3 + 3 + 3 + 2 * 3 + 3 + self.vary_factors * self.n_vary
-        # the loop: cos, sin, 1/cos of (φ, θ); the cross flow along the strips (where a word reads it); |ν|
+        # the loop: sin, cos, tan of (φ, θ); the cross flow along the strips (where a word reads it); |ν|
         flops += 3 * 2 + (2 * 2 * _STRIPS + 2 * _STRIPS + 2 * _STRIPS * 2) * self.cross_flow + 6
         flops += self.loop_factors * self.n_loop + 2 * self.n_loop * rows  # the words' products, the matrix product
         flops += 6 * c * self.n_blocks  # each block's multiply-add
