@@ -17,7 +17,7 @@ from typing import Callable, Iterator
 
 import torch
 
-__all__ = ["load_line", "busy_core", "timed", "timed_cpu", "heavy_skewed_clouds"]
+__all__ = ["load_line", "busy_core", "timed", "timed_cpu", "heavy_skewed_clouds", "ts_candidates", "ts_inputs"]
 
 
 def load_line() -> str:
@@ -78,3 +78,23 @@ def heavy_skewed_clouds(T: int, Q: int, n: int, seed: int = 0) -> torch.Tensor:
     return skewed @ A + shift
 
 
+
+
+def ts_candidates(run) -> list[tuple[str, str]]:
+    """(name, checkpoint) of every Takagi–Sugeno candidate in a run folder's ``summary.json``."""
+    import json
+    from pathlib import Path
+
+    summary = json.loads((Path(run) / "summary.json").read_text())
+    return [(c["name"], c["checkpoint"]) for c in summary["candidates"]
+            if c.get("model_class") == "TakagiSugenoModel" and c.get("checkpoint")]
+
+
+def ts_inputs(model, b: int, steps: int = 600) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The Takagi–Sugeno benchmarks' maneuver for b vehicles at the nominal parameters: constant commands from
+    rest at the cruise speed (u = 1.5 m/s; rudder 0.05 rad, stern planes 0.03 rad, propeller 1200 rpm)."""
+    x0 = torch.zeros(b, 12, dtype=torch.float64)
+    x0[:, 6] = 1.5
+    u = torch.zeros(b, steps, 3, dtype=torch.float64)
+    u[..., 0], u[..., 1], u[..., 2] = 0.05, 0.03, 1200.0
+    return x0, u, model.p_nominal.expand(b, -1).clone()

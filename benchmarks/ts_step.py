@@ -19,7 +19,6 @@ printed before and after: other jobs share the machine; repeat before trusting a
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -28,7 +27,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import load_line  # noqa: E402
+from _common import load_line, ts_candidates, ts_inputs  # noqa: E402
 
 F64 = torch.float64
 STEPS = 600
@@ -53,17 +52,9 @@ def _median_ms(fn, repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def _inputs(model, b: int):
-    x0 = torch.zeros(b, 12, dtype=F64)
-    x0[:, 6] = 1.5  # u = 1.5 m/s
-    u = torch.zeros(b, STEPS, 3, dtype=F64)
-    u[..., 0], u[..., 1], u[..., 2] = 0.05, 0.03, 1200.0  # rudder, stern planes (rad), propeller (rpm)
-    return x0, u, model.p_nominal.expand(b, -1).clone()
-
-
 def profile(scripted, b: int, repeats: int, top: int) -> dict:
     """Timing and per-operation shares of one candidate's scripted rollout at batch b."""
-    x0, u, p = _inputs(scripted, b)
+    x0, u, p = ts_inputs(scripted, b, STEPS)
     with torch.no_grad():
         ms = _median_ms(lambda: scripted.rollout(x0, u, p), repeats)
         with torch.profiler.profile() as prof:
@@ -92,9 +83,7 @@ def main(argv=None) -> int:
     from neurofuzzy.train import load_checkpoint
 
     torch.set_num_threads(1)
-    summary = json.loads((args.run / "summary.json").read_text())
-    names = [(c["name"], c["checkpoint"]) for c in summary["candidates"]
-             if c.get("model_class") == "TakagiSugenoModel" and c.get("checkpoint")]
+    names = ts_candidates(args.run)
     if not names:
         print(f"{args.run}: no Takagi-Sugeno candidate in summary.json", file=sys.stderr)
         return 2

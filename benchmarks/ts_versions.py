@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import json
 import statistics
 import subprocess
 import sys
@@ -28,7 +27,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import load_line  # noqa: E402
+from _common import load_line, ts_candidates, ts_inputs  # noqa: E402
 
 F64 = torch.float64
 STEPS = 600
@@ -56,14 +55,6 @@ def _scripted(mod, payload):
     return torch.jit.script(model.eval())
 
 
-def _inputs(model, b: int):
-    x0 = torch.zeros(b, 12, dtype=F64)
-    x0[:, 6] = 1.5  # u = 1.5 m/s
-    u = torch.zeros(b, STEPS, 3, dtype=F64)
-    u[..., 0], u[..., 1], u[..., 2] = 0.05, 0.03, 1200.0  # rudder, stern planes (rad), propeller (rpm)
-    return x0, u, model.p_nominal.expand(b, -1).clone()
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path, help="a run's folder (summary.json, checkpoints/)")
@@ -75,9 +66,7 @@ def main(argv=None) -> int:
     from neurofuzzy.train import load_checkpoint
 
     torch.set_num_threads(1)
-    summary = json.loads((args.run / "summary.json").read_text())
-    names = [(c["name"], c["checkpoint"]) for c in summary["candidates"]
-             if c.get("model_class") == "TakagiSugenoModel" and c.get("checkpoint")]
+    names = ts_candidates(args.run)
     if not names:
         print(f"{args.run}: no Takagi-Sugeno candidate in summary.json", file=sys.stderr)
         return 2
@@ -89,7 +78,7 @@ def main(argv=None) -> int:
             payload = load_checkpoint(args.run / "checkpoints" / f"{ckpt}.pt")["model"]
             then, now = _scripted(other, payload), _scripted(current, payload)
             for b in args.sizes:
-                x0, u, p = _inputs(now, b)
+                x0, u, p = ts_inputs(now, b, STEPS)
                 times = {"then": [], "now": []}
                 with torch.no_grad():
                     for m in (then, now):
